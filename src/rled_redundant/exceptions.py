@@ -1,0 +1,53 @@
+"""One exception hierarchy for the toolkit.
+
+Every message says what was wrong and what to do about it.
+"""
+
+from __future__ import annotations
+
+
+class RledError(Exception):
+    """Base class of every error raised by rled_redundant."""
+
+
+class RobotModelError(RledError):
+    """A robot description cannot be turned into a usable model."""
+
+
+class UrdfNotFoundError(RobotModelError, FileNotFoundError):
+    """The URDF path does not exist."""
+
+
+class MalformedUrdfError(RobotModelError):
+    """The URDF file exists but cannot be parsed."""
+
+
+class FrameNotFoundError(RobotModelError, KeyError):
+    """A frame name is not in the model; the message lists those that are."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class UnsupportedRobotError(RobotModelError):
+    """A floating base, a joint type the toolkit does not handle, or no redundancy."""
+
+
+class SingularConfigurationError(RobotModelError):
+    """The task Jacobian is (close to) rank deficient where it must not be."""
+
+
+class ParameterError(RledError, ValueError):
+    """A parameter is out of its admissible range (e.g. a non-positive inductance)."""
+
+
+class StateSizeError(RledError, ValueError):
+    """An array has the wrong shape for the model it is used with."""
+
+
+class ScenarioError(RledError, ValueError):
+    """A scenario file has a wrong key, a missing value or a wrong unit."""
+
+
+class SimulationDiverged(RledError):
+    """Raised only on request; normally a diverging run ends with a status instead."""

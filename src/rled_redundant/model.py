@@ -1,0 +1,433 @@
+"""The robot model: the one module that talks to Pinocchio.
+
+From a URDF, a tip frame and a task kind, :class:`RobotModel` gives the task
+coordinates ``z(q)`` (eq. 1), the task Jacobian ``J(q)`` (eq. 3), ``J̇(q, q̇)``
+(eq. 2), and the terms of eq. 6: the inertia matrix ``M(q)``, Pinocchio's Coriolis
+matrix ``C(q, q̇)`` (the paper's ``V``, with ``Ṁ − 2C`` skew-symmetric, eq. 8) and
+the gravity vector ``G(q)``.
+
+The *known* model a controller uses is the same URDF with perturbed inertial
+parameters (:class:`InertialPerturbation`), built by Pinocchio in the same way
+(:meth:`RobotModel.perturbed`).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import (
+    FrameNotFoundError,
+    MalformedUrdfError,
+    ParameterError,
+    StateSizeError,
+    UnsupportedRobotError,
+)
+from .urdf import resolve_robot
+
+__all__ = [
+    "TaskKind",
+    "GRAVITY_IN_PLANE",
+    "GRAVITY_ALONG_AXES",
+    "InertialPerturbation",
+    "ModelTerms",
+    "RobotModel",
+]
+
+#: Gravity in the plane of motion of a planar arm whose joints turn about z: a vertical arm [m/s²].
+GRAVITY_IN_PLANE = (0.0, -9.81, 0.0)
+#: Gravity along the joint axes of such an arm: a horizontal arm, for which G(q) = 0 [m/s²].
+GRAVITY_ALONG_AXES = (0.0, 0.0, -9.81)
+
+_SUPPORTED_JOINTS = {
+    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+    "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
+}
+
+
+class TaskKind(enum.Enum):
+    """What the task coordinates ``z`` of eq. 1 are."""
+
+    PLANAR = "planar"
+    """x–y position of the tip frame in the world frame (m = 2)."""
+    POSITION = "position"
+    """3-D position of the tip frame in the world frame (m = 3)."""
+    POSE = "pose"
+    """Position and orientation of the tip frame (m = 6); orientation errors are rotation vectors."""
+
+    @property
+    def dimension(self) -> int:
+        return {TaskKind.PLANAR: 2, TaskKind.POSITION: 3, TaskKind.POSE: 6}[self]
+
+    @property
+    def rows(self) -> slice:
+        """Rows of Pinocchio's 6-D LOCAL_WORLD_ALIGNED frame Jacobian that form J."""
+        return {TaskKind.PLANAR: slice(0, 2), TaskKind.POSITION: slice(0, 3), TaskKind.POSE: slice(0, 6)}[self]
+
+
+@dataclass(frozen=True, kw_only=True)
+class InertialPerturbation:
+    """How a known model's inertial parameters differ from the true ones.
+
+    Attributes:
+        mass_scale: factor on every link mass, or ``{link_name: factor}`` (others 1) [-].
+        inertia_scale: factor on every link's rotational inertia about its centre of
+            mass, or ``{link_name: factor}`` [-].
+        payload_link: link that carries the payload; ``None`` means the link of the tip frame.
+        payload_mass: the payload mass the known model assumes [kg]; ``None`` keeps the
+            URDF's, ``0.0`` removes it. The payload is a point mass at its link's origin
+            in the known model.
+    """
+
+    mass_scale: float | Mapping[str, float] = 1.0
+    inertia_scale: float | Mapping[str, float] = 1.0
+    payload_link: str | None = None
+    payload_mass: float | None = None
+
+    def __post_init__(self) -> None:
+        for label in ("mass_scale", "inertia_scale"):
+            value = getattr(self, label)
+            factors = value.values() if isinstance(value, Mapping) else [value]
+            if any(not (float(f) > 0.0) for f in factors):
+                raise ParameterError(f"InertialPerturbation.{label} must be positive, got {value!r}.")
+            if isinstance(value, Mapping):
+                object.__setattr__(self, label, dict(value))
+        if self.payload_mass is not None and self.payload_mass < 0.0:
+            raise ParameterError(f"InertialPerturbation.payload_mass must be >= 0 kg, got {self.payload_mass}.")
+
+    def scale_for(self, label: str, link: str) -> float:
+        value = getattr(self, label)
+        if isinstance(value, Mapping):
+            return float(value.get(link, 1.0))
+        return float(value)
+
+    @property
+    def is_identity(self) -> bool:
+        return (
+            self.payload_mass is None
+            and all(
+                (set(getattr(self, k).values()) <= {1.0}) if isinstance(getattr(self, k), Mapping)
+                else getattr(self, k) == 1.0
+                for k in ("mass_scale", "inertia_scale")
+            )
+        )
+
+
+@dataclass(slots=True)
+class ModelTerms:
+    """Everything one model evaluation gives at ``(q, q̇)``.
+
+    Attributes:
+        z: task coordinates (eq. 1); for POSE, position then the rotation matrix rows are
+            *not* included: ``z`` is the position and ``rotation`` holds the orientation.
+        rotation: world orientation of the tip frame (3×3).
+        J: task Jacobian (m×n), eq. 3.
+        Jdot: its time derivative (m×n).
+        M: inertia matrix (n×n) [kg·m²].
+        C: Coriolis matrix (n×n), eq. 6's V [kg·m²/s].
+        G: gravity torque (n,) [N·m].
+    """
+
+    z: np.ndarray
+    rotation: np.ndarray
+    J: np.ndarray
+    Jdot: np.ndarray
+    M: np.ndarray | None = None
+    C: np.ndarray | None = None
+    G: np.ndarray | None = None
+
+
+class RobotModel:
+    """A fixed-base serial arm from URDF, its tip frame and its task.
+
+    Build one with :meth:`from_urdf`. All arrays are in SI units, joint-space
+    quantities ordered as Pinocchio's velocity vector (``nv`` = n).
+    """
+
+    def __init__(
+        self,
+        *,
+        urdf_text: str,
+        package_dirs: Sequence[str] = (),
+        tip_frame: str,
+        task: TaskKind = TaskKind.PLANAR,
+        gravity: Sequence[float] = GRAVITY_IN_PLANE,
+        locked_joints: Sequence[str] = (),
+        locked_positions: Mapping[str, float] | None = None,
+        allow_no_redundancy: bool = False,
+        source: str = "<string>",
+    ) -> None:
+        self.urdf_text = urdf_text
+        self.package_dirs = list(package_dirs)
+        self.task = TaskKind(task)
+        self.gravity = tuple(float(g) for g in gravity)
+        self.locked_joints = tuple(locked_joints)
+        self.locked_positions = dict(locked_positions or {})
+        self.allow_no_redundancy = allow_no_redundancy
+        self.source = source
+        self.tip_frame = tip_frame
+
+        full = _build_pinocchio_model(urdf_text, source)
+        self.full_model = full
+        self.model = _reduce(full, self.locked_joints, self.locked_positions, source)
+        self.model.gravity = pin.Motion(np.array([*self.gravity, 0.0, 0.0, 0.0]))
+        _check_joint_types(self.model, source)
+        if not self.model.existFrame(tip_frame):
+            names = [f.name for f in self.model.frames if f.name != "universe"]
+            raise FrameNotFoundError(
+                f"Tip frame '{tip_frame}' is not in {source}. Frames that exist: {', '.join(names)}."
+            )
+        self.tip_id = self.model.getFrameId(tip_frame)
+        self.n = self.model.nv
+        self.m = self.task.dimension
+        if self.m >= self.n and not allow_no_redundancy:
+            raise UnsupportedRobotError(
+                f"The {self.task.value} task has m = {self.m} coordinates and the arm n = {self.n} "
+                f"joints: there is no redundancy to use for a subtask. Choose a task with fewer "
+                f"coordinates, or pass allow_no_redundancy=True to run it anyway."
+            )
+        self.data = self.model.createData()
+        self._rows = self.task.rows
+        self.joint_names = [self.model.names[i] for i in range(1, self.model.njoints)]
+        self.lower_limits = np.array(self.model.lowerPositionLimit, dtype=float)
+        self.upper_limits = np.array(self.model.upperPositionLimit, dtype=float)
+        self.effort_limits = np.array(self.model.effortLimit, dtype=float)
+        self.velocity_limits = np.array(self.model.velocityLimit, dtype=float)
+
+    @classmethod
+    def from_urdf(
+        cls,
+        urdf: str | Path,
+        tip_frame: str = "tool",
+        task: TaskKind | str = TaskKind.PLANAR,
+        *,
+        gravity: Sequence[float] = GRAVITY_IN_PLANE,
+        locked_joints: Sequence[str] = (),
+        locked_positions: Mapping[str, float] | None = None,
+        allow_no_redundancy: bool = False,
+    ) -> "RobotModel":
+        """Load a URDF file, or a shipped robot by name (``planar_3r``, ``panda``, …)."""
+        text, dirs = resolve_robot(urdf)
+        return cls(
+            urdf_text=text, package_dirs=dirs, tip_frame=tip_frame, task=TaskKind(task),
+            gravity=gravity, locked_joints=locked_joints, locked_positions=locked_positions,
+            allow_no_redundancy=allow_no_redundancy, source=str(urdf),
+        )
+
+    def perturbed(self, perturbation: InertialPerturbation) -> "RobotModel":
+        """The known model: the same URDF with ``perturbation`` applied, built by Pinocchio."""
+        text = _perturb_urdf(self.urdf_text, perturbation, self._payload_link(perturbation))
+        return RobotModel(
+            urdf_text=text, package_dirs=self.package_dirs, tip_frame=self.tip_frame, task=self.task,
+            gravity=self.gravity, locked_joints=self.locked_joints,
+            locked_positions=self.locked_positions, allow_no_redundancy=self.allow_no_redundancy,
+            source=f"{self.source} (perturbed)",
+        )
+
+    def _payload_link(self, perturbation: InertialPerturbation) -> str:
+        if perturbation.payload_link is not None:
+            return perturbation.payload_link
+        frame = self.model.frames[self.tip_id]
+        if frame.type == pin.FrameType.BODY:
+            return frame.name
+        parent = self.model.frames[frame.parentFrame]
+        return parent.name
+
+    def frame_names(self) -> list[str]:
+        return [f.name for f in self.model.frames if f.name != "universe"]
+
+    def neutral(self) -> np.ndarray:
+        return pin.neutral(self.model)
+
+    def check_state(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Raise :class:`StateSizeError` unless ``q`` (and ``v``) have n entries."""
+        for label, x in (("q", q), ("v", v)):
+            if x is not None and np.shape(x) != (self.n,):
+                raise StateSizeError(
+                    f"{label} must have shape ({self.n},) for this {self.n}-joint model "
+                    f"({', '.join(self.joint_names)}), got shape {np.shape(x)}."
+                )
+
+    def evaluate(self, q: np.ndarray, v: np.ndarray, *, dynamics: bool = True) -> ModelTerms:
+        """Task kinematics and (optionally) the terms of eq. 6 at ``(q, q̇)``, in one pass."""
+        model, data = self.model, self.data
+        if dynamics:
+            pin.computeAllTerms(model, data, q, v)
+            M = data.M
+            M = np.triu(M) + np.triu(M, 1).T
+            C = pin.computeCoriolisMatrix(model, data, q, v).copy()
+            G = data.g.copy()
+        else:
+            pin.computeJointJacobians(model, data, q)
+            M = C = G = None
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        placement = pin.updateFramePlacement(model, data, self.tip_id)
+        J6 = pin.getFrameJacobian(model, data, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
+        Jd6 = pin.getFrameJacobianTimeVariation(model, data, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
+        rows = self._rows
+        z = placement.translation[: min(self.m, 3)].copy()
+        return ModelTerms(
+            z=z, rotation=placement.rotation.copy(), J=J6[rows].copy(), Jdot=Jd6[rows].copy(),
+            M=M, C=C, G=G,
+        )
+
+    def task_position(self, q: np.ndarray) -> np.ndarray:
+        """Task coordinates z(q) of eq. 1 (position part for POSE)."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.tip_id].translation[: min(self.m, 3)].copy()
+
+    def tip_placement(self, q: np.ndarray) -> pin.SE3:
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.tip_id].copy()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Task Jacobian J(q) (m×n), eq. 3."""
+        J6 = pin.computeFrameJacobian(self.model, self.data, q, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
+        return J6[self._rows].copy()
+
+    def jacobian_hessian(self, q: np.ndarray) -> np.ndarray:
+        """∂J/∂q as an (m, n, n) array ``H`` with ``H[:, :, k] = ∂J/∂q_k``."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.computeJointKinematicHessians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        H6 = pin.getFrameKinematicHessian(self.model, self.data, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
+        return np.asarray(H6)[self._rows].copy()
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
+
+    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """q̈ from eq. 6 with the given net joint torque (articulated-body algorithm)."""
+        return pin.aba(self.model, self.data, q, v, tau)
+
+    def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        return float(pin.computeKineticEnergy(self.model, self.data, q, v))
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        return float(pin.computePotentialEnergy(self.model, self.data, q))
+
+    def inverse_kinematics(
+        self, z_target: np.ndarray, q0: np.ndarray, *, tol: float = 1e-12, max_iter: int = 200
+    ) -> np.ndarray:
+        """A joint configuration near ``q0`` whose tip is at ``z_target`` (damped least squares,
+        minimum-norm steps so the result stays close to ``q0``)."""
+        q = np.array(q0, dtype=float)
+        for _ in range(max_iter):
+            err = np.asarray(z_target, dtype=float) - self.task_position(q)
+            if np.linalg.norm(err) < tol:
+                return q
+            J = self.jacobian(q)[: err.size]
+            q = q + J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(err.size), err)
+        raise ParameterError(
+            f"Inverse kinematics did not reach z = {np.asarray(z_target)} from q0 = {q0} "
+            f"(residual {np.linalg.norm(err):.3g} m): the point may be out of reach."
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"RobotModel({self.source!r}, tip_frame={self.tip_frame!r}, task={self.task.value}, "
+            f"n={self.n}, m={self.m}, gravity={self.gravity})"
+        )
+
+
+def _build_pinocchio_model(urdf_text: str, source: str) -> pin.Model:
+    try:
+        ET.fromstring(urdf_text)
+    except ET.ParseError as exc:
+        raise MalformedUrdfError(
+            f"{source} is not well-formed XML ({exc}); fix the file or regenerate it."
+        ) from None
+    try:
+        return pin.buildModelFromXML(urdf_text)
+    except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
+        raise MalformedUrdfError(
+            f"Pinocchio could not read {source} as a URDF ({exc}); check that it has one root "
+            f"link and that every joint names existing parent and child links."
+        ) from None
+
+
+def _reduce(model: pin.Model, locked: Sequence[str], positions: Mapping[str, float], source: str) -> pin.Model:
+    if not locked:
+        return model
+    ids = []
+    q_ref = pin.neutral(model)
+    for name in locked:
+        if not model.existJointName(name):
+            names = [model.names[i] for i in range(1, model.njoints)]
+            raise FrameNotFoundError(
+                f"Joint '{name}' to lock is not in {source}. Joints that exist: {', '.join(names)}."
+            )
+        jid = model.getJointId(name)
+        ids.append(jid)
+        if name in positions:
+            q_ref[model.joints[jid].idx_q] = positions[name]
+    return pin.buildReducedModel(model, ids, q_ref)
+
+
+def _check_joint_types(model: pin.Model, source: str) -> None:
+    for i in range(1, model.njoints):
+        kind = model.joints[i].shortname()
+        if kind not in _SUPPORTED_JOINTS:
+            hint = (
+                "a floating or planar base is not supported: fix the base in the URDF"
+                if kind in ("JointModelFreeFlyer", "JointModelPlanar", "JointModelSpherical")
+                else "continuous joints (nq = 2) are not supported: give the joint limits and type 'revolute'"
+                if kind.startswith("JointModelRUB")
+                else "only revolute and prismatic joints are supported"
+            )
+            raise UnsupportedRobotError(
+                f"Joint '{model.names[i]}' of {source} is of type {kind}; {hint}, or lock the joint."
+            )
+    if model.nq != model.nv:
+        raise UnsupportedRobotError(f"{source} has nq = {model.nq} != nv = {model.nv}; only 1-DoF joints are supported.")
+
+
+def _perturb_urdf(text: str, p: InertialPerturbation, payload_link: str) -> str:
+    """Apply ``p`` to the <inertial> elements of a URDF text."""
+    root = ET.fromstring(text)
+    links = {link.get("name"): link for link in root.findall("link")}
+    if payload_link not in links:
+        raise FrameNotFoundError(
+            f"Payload link '{payload_link}' is not a link of the URDF. Links: {', '.join(links)}."
+        )
+    for name, link in links.items():
+        inertial = link.find("inertial")
+        if name == payload_link and p.payload_mass is not None:
+            if inertial is not None:
+                link.remove(inertial)
+            if p.payload_mass > 0.0:
+                link.append(_point_mass(p.payload_mass))
+            continue
+        if inertial is None:
+            continue
+        mass = inertial.find("mass")
+        mass.set("value", repr(float(mass.get("value")) * p.scale_for("mass_scale", name)))
+        inertia = inertial.find("inertia")
+        if inertia is not None:
+            factor = p.scale_for("inertia_scale", name)
+            for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+                if inertia.get(key) is not None:
+                    inertia.set(key, repr(float(inertia.get(key)) * factor))
+    return ET.tostring(root, encoding="unicode")
+
+
+def _point_mass(mass: float) -> ET.Element:
+    inertial = ET.Element("inertial")
+    ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=repr(float(mass)))
+    ET.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0")
+    return inertial

@@ -1,0 +1,235 @@
+"""The rigid-link electrically driven (RLED) plant: the arm of eq. 6 driven by the motors of eqs. 9–10.
+
+State ``x = (q, q̇, I)``; input the motor voltages ``U``:
+
+    M(q) q̈ + C(q, q̇) q̇ + G(q) + F(q̇) + T_d(t) = τ = K_m I      (eqs. 6, 10)
+    L İ = U − R I − k_v q̇ − K_d(t)                                (eq. 9)
+
+Without motors (``motors=None``) the same class is the torque-driven plant the
+baseline was designed for: state ``(q, q̇)``, input ``τ``.
+
+Friction (Assumption 1 only bounds it, ``‖F‖ ≤ b1 + b2‖q̇‖``): by default
+``F = (b1 + b2‖q̇‖) q̇ / sqrt(‖q̇‖² + v_s²)`` — a force of exactly the paper's scalar
+magnitude (for ‖q̇‖ ≫ v_s), opposing the motion, smooth through rest; optionally
+per joint, ``F_j = b1 tanh(q̇_j / v_s) + b2 q̇_j``. Either way ``q̇ᵀF ≥ 0``.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .exceptions import ParameterError, StateSizeError
+from .model import RobotModel
+from .motors import MotorParameters
+
+__all__ = ["FrictionKind", "Friction", "Disturbance", "RLEDPlant", "PAPER_TORQUE_DISTURBANCE"]
+
+
+class FrictionKind(enum.Enum):
+    ALIGNED = "aligned"
+    """F = (b1 + b2‖q̇‖) q̇ / sqrt(‖q̇‖² + v_s²): the paper's scalar, along the motion."""
+    PER_JOINT = "per_joint"
+    """F_j = b1 tanh(q̇_j / v_s) + b2 q̇_j: Coulomb plus viscous on each joint."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Friction:
+    """Joint friction F(q̇) of eq. 6.
+
+    Attributes:
+        coulomb: b1 [N·m].
+        viscous: b2 [N·m·s/rad].
+        smoothing: v_s, the speed below which Coulomb friction fades to zero [rad/s].
+        kind: how the scalar law acts on the joints.
+    """
+
+    coulomb: float = 0.0
+    viscous: float = 0.0
+    smoothing: float = 0.01
+    kind: FrictionKind = FrictionKind.ALIGNED
+
+    def __post_init__(self) -> None:
+        if self.coulomb < 0 or self.viscous < 0 or self.smoothing <= 0:
+            raise ParameterError(
+                f"Friction needs coulomb >= 0, viscous >= 0 and smoothing > 0, got {self.coulomb}, "
+                f"{self.viscous}, {self.smoothing}."
+            )
+        object.__setattr__(self, "kind", FrictionKind(self.kind))
+
+    def __call__(self, v: np.ndarray) -> np.ndarray:
+        b1, b2, vs = self.coulomb, self.viscous, self.smoothing
+        if self.kind is FrictionKind.ALIGNED:
+            speed2 = float(v @ v)
+            return (b1 + b2 * np.sqrt(speed2)) * v / np.sqrt(speed2 + vs * vs)
+        return b1 * np.tanh(v / vs) + b2 * v
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Disturbance:
+    """A bounded disturbance ``d(t) = S sin(ω t) + C cos(ω t)`` (one row per joint).
+
+    Attributes:
+        frequencies: ω, shape (k,) [rad/s].
+        sine: S, shape (n, k), amplitudes in the disturbance's unit (N·m or V).
+        cosine: C, shape (n, k).
+    """
+
+    frequencies: np.ndarray
+    sine: np.ndarray
+    cosine: np.ndarray
+
+    def __post_init__(self) -> None:
+        w = np.atleast_1d(np.asarray(self.frequencies, dtype=float))
+        s = np.atleast_2d(np.asarray(self.sine, dtype=float))
+        c = np.atleast_2d(np.asarray(self.cosine, dtype=float))
+        if s.shape != c.shape or s.shape[1] != w.size:
+            raise ParameterError(
+                f"Disturbance needs sine and cosine of shape (n, {w.size}) for {w.size} frequencies, "
+                f"got {s.shape} and {c.shape}."
+            )
+        for name, arr in (("frequencies", w), ("sine", s), ("cosine", c)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @classmethod
+    def zero(cls, n: int) -> "Disturbance":
+        return cls(frequencies=np.zeros(0), sine=np.zeros((n, 0)), cosine=np.zeros((n, 0)))
+
+    @property
+    def n(self) -> int:
+        return self.sine.shape[0]
+
+    def __call__(self, t: float) -> np.ndarray:
+        wt = self.frequencies * t
+        return self.sine @ np.sin(wt) + self.cosine @ np.cos(wt)
+
+    def bound(self) -> float:
+        """An upper bound of ‖d(t)‖ over all t (b3 of Assumption 2 for T_d)."""
+        return float(np.linalg.norm(np.abs(self.sine).sum(axis=1) + np.abs(self.cosine).sum(axis=1)))
+
+    def scaled(self, factor: float) -> "Disturbance":
+        return Disturbance(frequencies=self.frequencies, sine=self.sine * factor, cosine=self.cosine * factor)
+
+    def to_dict(self) -> dict:
+        return {"frequencies": self.frequencies.tolist(), "sine": self.sine.tolist(), "cosine": self.cosine.tolist()}
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Disturbance):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in ("frequencies", "sine", "cosine"))
+
+
+#: Eq. 47: T_d = [4 cos 2t, sin t + cos 2t, 2 sin t] [N·m].
+PAPER_TORQUE_DISTURBANCE = Disturbance(
+    frequencies=np.array([1.0, 2.0]),
+    sine=np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]),
+    cosine=np.array([[0.0, 4.0], [0.0, 1.0], [0.0, 0.0]]),
+)
+
+
+class RLEDPlant:
+    """The true plant: the arm (the true :class:`RobotModel`) and, optionally, its motors.
+
+    Args:
+        model: the true robot model.
+        motors: the true motor bank, or ``None`` for a torque-driven arm.
+        friction: F(q̇) of eq. 6.
+        torque_disturbance: T_d(t) of eq. 6 [N·m].
+        voltage_disturbance: K_d(t) of eq. 9 [V] (ignored without motors).
+    """
+
+    def __init__(
+        self,
+        model: RobotModel,
+        motors: MotorParameters | None = None,
+        *,
+        friction: Friction = Friction(),
+        torque_disturbance: Disturbance | None = None,
+        voltage_disturbance: Disturbance | None = None,
+    ) -> None:
+        n = model.n
+        if motors is not None:
+            motors.check_size(n)
+        self.model = model
+        self.motors = motors
+        self.friction = friction
+        self.torque_disturbance = torque_disturbance if torque_disturbance is not None else Disturbance.zero(n)
+        self.voltage_disturbance = voltage_disturbance if voltage_disturbance is not None else Disturbance.zero(n)
+        for label, d in (("torque_disturbance", self.torque_disturbance), ("voltage_disturbance", self.voltage_disturbance)):
+            if d.n != n:
+                raise StateSizeError(f"{label} has {d.n} rows but the arm has {n} joints.")
+        self.n = n
+        self.nx = 3 * n if motors is not None else 2 * n
+
+    @property
+    def electric(self) -> bool:
+        return self.motors is not None
+
+    def initial_state(
+        self, q0: Sequence[float], v0: Sequence[float] | None = None, current0: Sequence[float] | None = None
+    ) -> np.ndarray:
+        n = self.n
+        q0 = np.asarray(q0, dtype=float)
+        v0 = np.zeros(n) if v0 is None else np.asarray(v0, dtype=float)
+        self.model.check_state(q0, v0)
+        if not self.electric:
+            return np.concatenate([q0, v0])
+        current0 = np.zeros(n) if current0 is None else np.asarray(current0, dtype=float)
+        if current0.shape != (n,):
+            raise StateSizeError(f"current0 must have shape ({n},), got {current0.shape}.")
+        return np.concatenate([q0, v0, current0])
+
+    def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``(q, q̇, I)`` views of a state (``I`` is None without motors)."""
+        n = self.n
+        if x.shape != (self.nx,):
+            raise StateSizeError(
+                f"The plant state must have shape ({self.nx},) = (q, q̇{', I' if self.electric else ''}) "
+                f"for n = {n}, got {x.shape}."
+            )
+        return x[:n], x[n:2 * n], (x[2 * n:] if self.electric else None)
+
+    def torque(self, x: np.ndarray) -> np.ndarray:
+        """Joint torque τ delivered by the motors, eq. 10 (the input itself without motors: not stored)."""
+        _, _, current = self.split(x)
+        return self.motors.torque_constant * current
+
+    def applied_voltage(self, u: np.ndarray) -> np.ndarray:
+        if self.motors is None or self.motors.voltage_limit is None:
+            return u
+        return np.clip(u, -self.motors.voltage_limit, self.motors.voltage_limit)
+
+    def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """ẋ for input ``u`` (voltages with motors, torques without)."""
+        n = self.n
+        q, v = x[:n], x[n:2 * n]
+        if self.electric:
+            m = self.motors
+            current = x[2 * n:]
+            u = self.applied_voltage(u)
+            tau = m.torque_constant * current
+            di = (u - m.resistance * current - m.back_emf_constant * v - self.voltage_disturbance(t)) / m.inductance  # eq. 9
+            if m.current_limit is not None:
+                blocked = (np.abs(current) >= m.current_limit) & (np.sign(di) == np.sign(current))
+                di = np.where(blocked, 0.0, di)
+        else:
+            tau = u
+        net = tau - self.friction(v) - self.torque_disturbance(t)
+        a = self.model.forward_dynamics(q, v, net)  # eq. 6
+        if self.electric:
+            return np.concatenate([v, a, di])
+        return np.concatenate([v, a])
+
+    def limits_hit(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per motor: is the voltage limit clipping ``u``; is the current at its limit."""
+        n = self.n
+        if not self.electric:
+            return np.zeros(n, bool), np.zeros(n, bool)
+        m = self.motors
+        v_hit = np.zeros(n, bool) if m.voltage_limit is None else np.abs(u) > m.voltage_limit
+        c_hit = np.zeros(n, bool) if m.current_limit is None else np.abs(x[2 * n:]) >= m.current_limit
+        return v_hit, c_hit
