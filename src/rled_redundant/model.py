@@ -14,9 +14,8 @@ parameters (:class:`InertialPerturbation`), built by Pinocchio in the same way
 from __future__ import annotations
 
 import enum
-import math
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -78,8 +77,10 @@ class InertialPerturbation:
 
     Attributes:
         mass_scale: factor on every link mass, or ``{link_name: factor}`` (others 1) [-].
+            A single factor leaves the payload link alone (see ``payload_mass``); a
+            mapping that names the payload link scales it too.
         inertia_scale: factor on every link's rotational inertia about its centre of
-            mass, or ``{link_name: factor}`` [-].
+            mass, or ``{link_name: factor}``, with the same rule for the payload link [-].
         payload_link: link that carries the payload; ``None`` means the link of the tip frame.
         payload_mass: the payload mass the known model assumes [kg]; ``None`` keeps the
             URDF's, ``0.0`` removes it. The payload is a point mass at its link's origin
@@ -125,8 +126,8 @@ class ModelTerms:
     """Everything one model evaluation gives at ``(q, q̇)``.
 
     Attributes:
-        z: task coordinates (eq. 1); for POSE, position then the rotation matrix rows are
-            *not* included: ``z`` is the position and ``rotation`` holds the orientation.
+        z: task position (eq. 1): x–y, or 3-D; for POSE the 3-D position, the orientation
+            being in ``rotation``.
         rotation: world orientation of the tip frame (3×3).
         J: task Jacobian (m×n), eq. 3.
         Jdot: its time derivative (m×n).
@@ -200,6 +201,19 @@ class RobotModel:
         self.upper_limits = np.array(self.model.upperPositionLimit, dtype=float)
         self.effort_limits = np.array(self.model.effortLimit, dtype=float)
         self.velocity_limits = np.array(self.model.velocityLimit, dtype=float)
+        self._col_joints = [j for j in range(1, self.model.njoints)]
+        self._revolute = np.array(
+            [self.model.joints[j].shortname().startswith("JointModelR") for j in self._col_joints])
+        parents = list(self.model.parents)
+        anc = np.zeros((self.n, self.n), dtype=bool)
+        for col, j in enumerate(self._col_joints):
+            k = parents[j]
+            while k > 0:
+                anc[self.model.joints[k].idx_v, col] = True
+                k = parents[k]
+        self._strict_ancestor = anc
+        support = set(self.model.supports[self.model.frames[self.tip_id].parentJoint])
+        self._in_support = np.array([j in support for j in self._col_joints], dtype=float)
 
     @classmethod
     def from_urdf(
@@ -292,13 +306,63 @@ class RobotModel:
         J6 = pin.computeFrameJacobian(self.model, self.data, q, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
         return J6[self._rows].copy()
 
-    def jacobian_hessian(self, q: np.ndarray) -> np.ndarray:
-        """∂J/∂q as an (m, n, n) array ``H`` with ``H[:, :, k] = ∂J/∂q_k``."""
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.computeJointKinematicHessians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
-        H6 = pin.getFrameKinematicHessian(self.model, self.data, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
-        return np.asarray(H6)[self._rows].copy()
+    def jacobian_derivatives(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(J, H, Ḣ)`` with ``H[:, :, k] = ∂J/∂q_k`` and ``Ḣ = dH/dt`` along ``q̇``.
+
+        Closed form for a chain of revolute and prismatic joints, from the world joint
+        axes ``a_j`` and origins ``o_j`` Pinocchio computes: a point ``x`` carried by the
+        bodies after a revolute joint ``k`` moves as ``∂x/∂q_k = a_k × (x − o_k)``, a
+        direction as ``a_k × x`` (a prismatic joint: ``a_k`` and 0). Differentiating the
+        Jacobian columns ``a_j × (p − o_j)`` (``a_j``) once more with these rules gives H;
+        the same rules in time (``ȧ_j = Σ_k ∂a_j/∂q_k q̇_k``, …) give Ḣ. Used for the
+        manipulability gradient of eq. 48 and its rate, with no finite differences.
+        """
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacement(model, data, self.tip_id)
+        n = self.n
+        p = data.oMf[self.tip_id].translation.copy()
+        Jw = data.J  # world-frame joint Jacobians: angular rows give revolute axes
+        rev = self._revolute
+        a = np.where(rev[:, None], Jw[3:6].T, Jw[0:3].T)  # (n, 3) world axes
+        o = np.array([data.oMi[j].translation for j in self._col_joints])  # (n, 3)
+        anc = self._strict_ancestor  # anc[k, j]: joint k moves joint j's frame
+        sup = self._in_support  # (n,) joint moves the tip
+        # first derivatives, D[j, k] = ∂(·)_j / ∂q_k
+        Da = anc.T[:, :, None] * rev[None, :, None] * np.cross(a[None, :, :], a[:, None, :])
+        Do = anc.T[:, :, None] * np.where(
+            rev[None, :, None], np.cross(a[None, :, :], o[:, None, :] - o[None, :, :]), a[None, :, :])
+        Dp = sup[:, None] * np.where(rev[:, None], np.cross(a, p - o), a)  # (n, 3): J_v columns
+        # time rates of the geometric quantities
+        ad = np.einsum("jkx,k->jx", Da, v)
+        od = np.einsum("jkx,k->jx", Do, v)
+        pd = Dp.T @ v
+        Dad = anc.T[:, :, None] * rev[None, :, None] * (
+            np.cross(ad[None, :, :], a[:, None, :]) + np.cross(a[None, :, :], ad[:, None, :]))
+        Dod = anc.T[:, :, None] * np.where(
+            rev[None, :, None],
+            np.cross(ad[None, :, :], o[:, None, :] - o[None, :, :]) + np.cross(a[None, :, :], od[:, None, :] - od[None, :, :]),
+            ad[None, :, :])
+        Dpd = sup[:, None] * np.where(rev[:, None], np.cross(ad, p - o) + np.cross(a, pd - od), ad)
+        r_j = p - o
+        rel = Dp[None, :, :] - Do  # ∂(p − o_j)/∂q_k, (j, k, 3)
+        reld = Dpd[None, :, :] - Dod
+        Hv = np.where(rev[:, None, None], np.cross(Da, r_j[:, None, :]) + np.cross(a[:, None, :], rel), Da)
+        Hvd = np.where(
+            rev[:, None, None],
+            np.cross(Dad, r_j[:, None, :]) + np.cross(Da, (pd - od)[:, None, :])
+            + np.cross(ad[:, None, :], rel) + np.cross(a[:, None, :], reld),
+            Dad)
+        Hw = np.where(rev[:, None, None], Da, 0.0)
+        Hwd = np.where(rev[:, None, None], Dad, 0.0)
+        mask = sup[:, None, None]  # columns of joints that do not move the tip are zero
+        H6 = np.concatenate([Hv * mask, Hw * mask], axis=2).transpose(2, 0, 1)  # (6, j, k)
+        H6d = np.concatenate([Hvd * mask, Hwd * mask], axis=2).transpose(2, 0, 1)
+        J6 = np.concatenate([Dp.T, (sup * rev)[None, :] * a.T], axis=0)
+        rows = self._rows
+        return J6[rows].copy(), H6[rows].copy(), H6d[rows].copy()
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         M = pin.crba(self.model, self.data, q)
@@ -414,11 +478,17 @@ def _perturb_urdf(text: str, p: InertialPerturbation, payload_link: str) -> str:
             continue
         if inertial is None:
             continue
+        # payload_mass=None promises the URDF's payload: a single factor is for the links only
+        mass_factor, inertia_factor = (
+            1.0 if name == payload_link and not isinstance(getattr(p, label), Mapping)
+            else p.scale_for(label, name)
+            for label in ("mass_scale", "inertia_scale")
+        )
         mass = inertial.find("mass")
-        mass.set("value", repr(float(mass.get("value")) * p.scale_for("mass_scale", name)))
+        mass.set("value", repr(float(mass.get("value")) * mass_factor))
         inertia = inertial.find("inertia")
         if inertia is not None:
-            factor = p.scale_for("inertia_scale", name)
+            factor = inertia_factor
             for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
                 if inertia.get(key) is not None:
                     inertia.set(key, repr(float(inertia.get(key)) * factor))

@@ -11,7 +11,8 @@ baseline was designed for: state ``(q, q̇)``, input ``τ``.
 Friction (Assumption 1 only bounds it, ``‖F‖ ≤ b1 + b2‖q̇‖``): by default
 ``F = (b1 + b2‖q̇‖) q̇ / sqrt(‖q̇‖² + v_s²)`` — a force of exactly the paper's scalar
 magnitude (for ‖q̇‖ ≫ v_s), opposing the motion, smooth through rest; optionally
-per joint, ``F_j = b1 tanh(q̇_j / v_s) + b2 q̇_j``. Either way ``q̇ᵀF ≥ 0``.
+per joint, ``F_j = (b1/√n) tanh(q̇_j / v_s) + b2 q̇_j``, the Coulomb level shared out
+over the n joints. Either way ``q̇ᵀF ≥ 0`` and ``‖F‖ ≤ b1 + b2‖q̇‖`` with the same b1, b2.
 """
 
 from __future__ import annotations
@@ -33,7 +34,10 @@ class FrictionKind(enum.Enum):
     ALIGNED = "aligned"
     """F = (b1 + b2‖q̇‖) q̇ / sqrt(‖q̇‖² + v_s²): the paper's scalar, along the motion."""
     PER_JOINT = "per_joint"
-    """F_j = b1 tanh(q̇_j / v_s) + b2 q̇_j: Coulomb plus viscous on each joint."""
+    """F_j = (b1/√n) tanh(q̇_j / v_s) + b2 q̇_j: Coulomb plus viscous on each joint.
+
+    The 1/√n keeps Assumption 1 with the given b1: with b1 on every joint, ‖F‖ would
+    reach √n·b1 when all joints move."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -65,7 +69,7 @@ class Friction:
         if self.kind is FrictionKind.ALIGNED:
             speed2 = float(v @ v)
             return (b1 + b2 * np.sqrt(speed2)) * v / np.sqrt(speed2 + vs * vs)
-        return b1 * np.tanh(v / vs) + b2 * v
+        return (b1 / np.sqrt(v.size)) * np.tanh(v / vs) + b2 * v
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

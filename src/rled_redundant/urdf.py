@@ -14,13 +14,16 @@ from pathlib import Path
 
 import numpy as np
 import yourdfpy
+from lxml import etree
 
 from .exceptions import ParameterError, UrdfNotFoundError
 
 __all__ = [
     "PlanarArmSpec",
     "PAPER_3R",
+    "PLANAR_4R",
     "planar_arm_urdf",
+    "write_planar_arm",
     "shipped_robot_names",
     "resolve_robot",
     "example_robot_data_dir",
@@ -150,8 +153,16 @@ def planar_arm_urdf(spec: PlanarArmSpec) -> str:
     )
     robot = yourdfpy.Robot(name=spec.name, links=links, joints=joints, materials=materials)
     urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
-    text = urdf.write_xml_string()
-    return text.decode() if isinstance(text, bytes) else text
+    text = etree.tostring(urdf.write_xml(), pretty_print=True, xml_declaration=True, encoding="utf-8")
+    return text.decode("utf-8")
+
+
+def write_planar_arm(spec: PlanarArmSpec, path: str | Path) -> Path:
+    """Write :func:`planar_arm_urdf` of ``spec`` to ``path`` (parent folders created) and return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(planar_arm_urdf(spec), encoding="utf-8")
+    return path
 
 
 def _pose(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
