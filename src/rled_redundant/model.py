@@ -196,6 +196,11 @@ class RobotModel:
             )
         self.data = self.model.createData()
         self._rows = self.task.rows
+        self._zdim = min(self.m, 3)
+        self._lower = np.tril_indices(self.n, -1)
+        self.identity = np.eye(self.n)
+        self.identity.setflags(write=False)
+        self._has_gravity = _gravity_acts(self.model)
         self.joint_names = [self.model.names[i] for i in range(1, self.model.njoints)]
         self.lower_limits = np.array(self.model.lowerPositionLimit, dtype=float)
         self.upper_limits = np.array(self.model.upperPositionLimit, dtype=float)
@@ -271,26 +276,21 @@ class RobotModel:
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, *, dynamics: bool = True) -> ModelTerms:
         """Task kinematics and (optionally) the terms of eq. 6 at ``(q, q̇)``, in one pass."""
-        model, data = self.model, self.data
+        model, data, tip = self.model, self.data, self.tip_id
         if dynamics:
-            pin.computeAllTerms(model, data, q, v)
-            M = data.M
-            M = np.triu(M) + np.triu(M, 1).T
+            M = pin.crba(model, data, q).copy()
+            M[self._lower] = M.T[self._lower]  # crba fills the upper triangle
             C = pin.computeCoriolisMatrix(model, data, q, v).copy()
-            G = data.g.copy()
+            G = pin.computeGeneralizedGravity(model, data, q).copy() if self._has_gravity else np.zeros(self.n)
         else:
-            pin.computeJointJacobians(model, data, q)
             M = C = G = None
         pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        placement = pin.updateFramePlacement(model, data, self.tip_id)
-        J6 = pin.getFrameJacobian(model, data, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
-        Jd6 = pin.getFrameJacobianTimeVariation(model, data, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
+        placement = pin.updateFramePlacement(model, data, tip)
         rows = self._rows
-        z = placement.translation[: min(self.m, 3)].copy()
-        return ModelTerms(
-            z=z, rotation=placement.rotation.copy(), J=J6[rows].copy(), Jdot=Jd6[rows].copy(),
-            M=M, C=C, G=G,
-        )
+        J = pin.getFrameJacobian(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[rows]
+        Jdot = pin.getFrameJacobianTimeVariation(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[rows]
+        return ModelTerms(z=placement.translation[: self._zdim].copy(), rotation=placement.rotation.copy(), J=J, Jdot=Jdot,
+                          M=M, C=C, G=G)
 
     def task_position(self, q: np.ndarray) -> np.ndarray:
         """Task coordinates z(q) of eq. 1 (position part for POSE)."""
@@ -365,8 +365,9 @@ class RobotModel:
         return J6[rows].copy(), H6[rows].copy(), H6d[rows].copy()
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        M = pin.crba(self.model, self.data, q).copy()
+        M[self._lower] = M.T[self._lower]
+        return M
 
     def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return pin.computeCoriolisMatrix(self.model, self.data, q, v).copy()
@@ -406,6 +407,20 @@ class RobotModel:
             f"RobotModel({self.source!r}, tip_frame={self.tip_frame!r}, task={self.task.value}, "
             f"n={self.n}, m={self.m}, gravity={self.gravity})"
         )
+
+
+def _gravity_acts(model: pin.Model) -> bool:
+    """False when gravity can do no work: every joint axis is parallel to it (a horizontal
+    planar arm), so G(q) = 0 for every q and need not be computed."""
+    g = np.asarray(model.gravity.linear)
+    if not np.any(g):
+        return False
+    data = model.createData()
+    for _ in range(3):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq)) if model.nq else np.zeros(0)
+        if np.any(np.abs(pin.computeGeneralizedGravity(model, data, q)) > 1e-12):
+            return True
+    return False
 
 
 def _build_pinocchio_model(urdf_text: str, source: str) -> pin.Model:

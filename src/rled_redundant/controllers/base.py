@@ -1,0 +1,170 @@
+"""What every controller shares: its state layout, its output, and step 1 of the design
+(the task-space law of eq. 29 with its adaptation laws, eqs. 35 and 37)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from ..adaptation import Modifications, bound_rate, bound_regressor, delta_rate, weight_rate
+from ..exceptions import ParameterError
+from ..model import RobotModel
+from ..rbf import RBFNetwork
+from .task_space import TaskTerms, eq29_generalized_force, network_input, network_input_dim, task_space_terms
+
+__all__ = ["StateLayout", "ControlOutput", "Controller", "TaskSpaceStage", "TaskSpaceGains"]
+
+
+class StateLayout:
+    """Named slices of a flat controller state vector."""
+
+    def __init__(self, **shapes: tuple[int, ...]):
+        self.shapes = dict(shapes)
+        self.slices: dict[str, slice] = {}
+        start = 0
+        for name, shape in shapes.items():
+            size = int(np.prod(shape)) if shape else 1
+            self.slices[name] = slice(start, start + size)
+            start += size
+        self.size = start
+
+    def view(self, z: np.ndarray, name: str) -> np.ndarray | float:
+        part = z[self.slices[name]]
+        shape = self.shapes[name]
+        return float(part[0]) if shape == () else part.reshape(shape)
+
+    def pack(self, **parts) -> np.ndarray:
+        z = np.empty(self.size)
+        for name, value in parts.items():
+            z[self.slices[name]] = np.ravel(value)
+        return z
+
+
+@dataclass(slots=True)
+class ControlOutput:
+    """One evaluation of a controller: its command, its state rate, and what to log."""
+
+    command: np.ndarray
+    state_rate: np.ndarray
+    signals: dict[str, np.ndarray | float] | None = None
+
+
+class Controller(Protocol):
+    """``u, ż_c = c(t, q, q̇, I, z_c)``: a system with its own state (python-control style)."""
+
+    output_kind: str  # "voltage" or "torque"
+    layout: StateLayout
+
+    def initial_state(self) -> np.ndarray: ...
+
+    def evaluate(self, t: float, q: np.ndarray, v: np.ndarray, current: np.ndarray | None,
+                 zc: np.ndarray, want_signals: bool = False) -> ControlOutput: ...
+
+    def to_dict(self) -> dict: ...
+
+
+def _diag(value, size: int, label: str) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
+    if np.any(~(arr > 0)):
+        raise ParameterError(f"Gain {label} must be positive definite (all diagonal entries > 0), got {arr.tolist()}.")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class TaskSpaceGains:
+    """Gains of step 1 (eq. 29) and its adaptation (eqs. 35, 37).
+
+    Attributes:
+        alpha: diagonal of α (m entries; the paper's diag(5, 10)) [1/s].
+        K1: diagonal of K₁ (n entries; the paper's 100) [N·m·s/rad].
+        gamma_W: Γ_W = γ_W I (the paper's I₅) [-].
+        gamma_phi: Γ_φ = γ_φ I (the paper's "I₇", four entries used) [-].
+        gamma_delta: γ of δ̇ = −γδ [1/s].
+        delta0: δ(0) [N·m].
+        phi0: φ̂(0), four entries [b1 N·m, b2 N·m·s/rad, b3 N·m, ε_N N·m].
+    """
+
+    alpha: np.ndarray
+    K1: np.ndarray
+    gamma_W: float = 1.0
+    gamma_phi: float = 1.0
+    gamma_delta: float = 1.0
+    delta0: float = 1.0
+    phi0: np.ndarray = field(default_factory=lambda: np.zeros(4))
+
+    def __post_init__(self) -> None:
+        a = np.atleast_1d(np.asarray(self.alpha, dtype=float))
+        object.__setattr__(self, "alpha", _diag(a, a.size, "alpha"))
+        k = np.atleast_1d(np.asarray(self.K1, dtype=float))
+        object.__setattr__(self, "K1", _diag(k, k.size, "K1"))
+        if self.gamma_W < 0 or self.gamma_phi < 0 or self.gamma_delta < 0 or self.delta0 < 0:
+            raise ParameterError("TaskSpaceGains: adaptation gains, γ and δ(0) must be >= 0.")
+        phi0 = np.asarray(self.phi0, dtype=float)
+        if phi0.shape != (4,) or np.any(phi0 < 0):
+            raise ParameterError(f"TaskSpaceGains.phi0 must be 4 non-negative entries (eq. 28), got {phi0.tolist()}.")
+        object.__setattr__(self, "phi0", phi0)
+
+    def sized(self, m: int, n: int) -> "TaskSpaceGains":
+        from dataclasses import replace
+        if self.alpha.size not in (1, m) or self.K1.size not in (1, n):
+            raise ParameterError(
+                f"alpha needs 1 or m = {m} entries and K1 1 or n = {n}, got {self.alpha.size} and {self.K1.size}.")
+        return replace(self, alpha=np.broadcast_to(self.alpha, (m,)).copy(), K1=np.broadcast_to(self.K1, (n,)).copy())
+
+    def to_dict(self) -> dict:
+        return {"alpha": self.alpha.tolist(), "K1": self.K1.tolist(), "gamma_W": self.gamma_W,
+                "gamma_phi": self.gamma_phi, "gamma_delta": self.gamma_delta, "delta0": self.delta0,
+                "phi0": self.phi0.tolist()}
+
+
+class TaskSpaceStage:
+    """Step 1 of the design: the generalized force of eq. 29 and the rates of Ŵ, φ̂, δ.
+
+    The proposed controller divides its output by K̂_m to get I_d; the baseline applies it
+    as a torque. One implementation serves both.
+    """
+
+    def __init__(self, known: RobotModel, reference, subtask, gains: TaskSpaceGains,
+                 network: RBFNetwork, modifications: Modifications = Modifications()):
+        self.known = known
+        self.reference = reference
+        self.subtask = subtask
+        self.gains = gains.sized(known.m, known.n)
+        self.network = network
+        self.modifications = modifications
+        if reference.dimension != known.m:
+            raise ParameterError(
+                f"The reference has {reference.dimension} coordinates but the {known.task.value} task has "
+                f"m = {known.m}; give a reference of the task's dimension.")
+        expected = network_input_dim(known.m, known.n)
+        if network.input_dim != expected:
+            raise ParameterError(
+                f"The first network takes y = [z̈_d, ż_d, z_d, ė, q, q̇, g, ġ] of 4m + 4n = {expected} "
+                f"entries, but its centres have {network.input_dim}.")
+
+    def evaluate(self, t, q, v, W, phi, delta):
+        """Return ``(force, dW, dphi, ddelta, terms, xi, rho)`` — eqs. 29, 35, 37 and δ̇ = −γδ."""
+        g, mods = self.gains, self.modifications
+        terms: TaskTerms = task_space_terms(self.known, self.reference, self.subtask, g.alpha, t, q, v)
+        xi = self.network.basis(network_input(terms, q, v))
+        B = bound_regressor(v)
+        rho = float(B @ phi)                                                    # eq. 28, ρ̂ = Bᵀφ̂
+        force = eq29_generalized_force(terms, g.K1, W.T @ xi, rho, delta)       # eq. 29
+        dW = weight_rate(g.gamma_W, xi, terms.r, W, mods.sigma_weights)         # eq. 35
+        r_norm = float(np.sqrt(terms.r @ terms.r))
+        dphi = bound_rate(g.gamma_phi, B, r_norm, phi, g.phi0, mods.sigma_bounds, mods.bound_max)  # eq. 37
+        ddelta = delta_rate(g.gamma_delta, delta, mods.delta_floor)            # δ̇ = −γδ
+        return force, dW, dphi, ddelta, terms, xi, rho
+
+    def to_dict(self) -> dict:
+        return {"gains": self.gains.to_dict(), "network": self.network.to_dict(),
+                "modifications": self.modifications.__dict__.copy(),
+                "reference": self.reference.to_dict(), "subtask": self.subtask.to_dict()}
+
+
+def task_signals(terms: TaskTerms) -> dict:
+    return {"z": terms.z, "z_d": terms.zd, "e": terms.e, "e_N": terms.eN, "r": terms.r,
+            "g": terms.g}

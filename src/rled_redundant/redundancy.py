@@ -1,0 +1,219 @@
+"""Redundancy resolution: the pseudo-inverse (eq. 4), the null-space projector and the
+subtask vectors g(q) of section 7 with their time derivatives ġ.
+
+A subtask is any object with ``evaluate(model, q, q̇) -> (g, ġ)``; the three of the
+paper are :class:`NoSubtask` (g1 = 0), :class:`ManipulabilityGradient` (g2, eq. 48) and
+:class:`LinearSubtask` (g3, eq. 49 in two readings, see :func:`paper_case3`).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from .exceptions import ParameterError, SingularConfigurationError
+
+__all__ = [
+    "gram_inverse",
+    "pseudo_inverse",
+    "pseudo_inverse_rate",
+    "null_projector",
+    "Subtask",
+    "NoSubtask",
+    "ManipulabilityGradient",
+    "LinearSubtask",
+    "Case3Variant",
+    "paper_case3",
+    "JointLimitAvoidance",
+    "CallableSubtask",
+    "manipulability",
+]
+
+
+def gram_inverse(J: np.ndarray) -> np.ndarray:
+    """``(J Jᵀ)⁻¹``; closed form for m ≤ 3 (a NumPy solve costs more than the arithmetic)."""
+    A = J @ J.T
+    m = A.shape[0]
+    if m == 2:
+        a, b, d = A[0, 0], A[0, 1], A[1, 1]
+        det = a * d - b * b
+        if not det > 0.0:
+            raise SingularConfigurationError(_singular_message(det))
+        return np.array([[d, -b], [-b, a]]) / det
+    if m == 3:
+        adj = np.cross(A[[1, 2, 0]], A[[2, 0, 1]])  # rows: cofactors of a symmetric A
+        det = float(A[0] @ adj[0])
+        if not det > 0.0:
+            raise SingularConfigurationError(_singular_message(det))
+        return adj / det
+    return np.linalg.inv(A)
+
+
+def _singular_message(det: float) -> str:
+    return (f"det(J Jᵀ) = {det:.3g}: the task Jacobian is singular here, J⁺ (eq. 4) does not exist. "
+            f"Keep the arm away from singular configurations (e.g. start elsewhere, or use the "
+            f"manipulability subtask).")
+
+
+def pseudo_inverse(J: np.ndarray, gram_inv: np.ndarray | None = None) -> np.ndarray:
+    """``J⁺ = Jᵀ (J Jᵀ)⁻¹`` (eq. 4); ``J J⁺ = I_m`` (eq. 5)."""
+    return J.T @ (gram_inverse(J) if gram_inv is None else gram_inv)
+
+
+def pseudo_inverse_rate(J: np.ndarray, Jdot: np.ndarray, Jpinv: np.ndarray,
+                        gram_inv: np.ndarray | None = None) -> np.ndarray:
+    """d(J⁺)/dt in closed form: with ``A = J Jᵀ``,
+    ``d/dt[Jᵀ A⁻¹] = J̇ᵀ A⁻¹ − J⁺ (J̇ Jᵀ + J J̇ᵀ) A⁻¹``."""
+    Ainv = gram_inverse(J) if gram_inv is None else gram_inv
+    JdJt = Jdot @ J.T
+    return (Jdot.T - Jpinv @ (JdJt + JdJt.T)) @ Ainv
+
+
+def null_projector(J: np.ndarray, Jpinv: np.ndarray) -> np.ndarray:
+    """``I_n − J⁺ J``: maps joint velocities into the null space of J (eqs. 12, 15)."""
+    return np.eye(J.shape[1]) - Jpinv @ J
+
+
+def manipulability(J: np.ndarray) -> float:
+    """``det(J Jᵀ)`` (the square of Yoshikawa's manipulability)."""
+    return float(np.linalg.det(J @ J.T))
+
+
+class Subtask(Protocol):
+    """A subtask vector field: ``evaluate(model, q, v) -> (g, ġ)`` [rad/s, rad/s²]."""
+
+    def evaluate(self, model, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def to_dict(self) -> dict: ...
+
+
+@dataclass(frozen=True)
+class NoSubtask:
+    """Case 1: ``g = 0``."""
+
+    def evaluate(self, model, q, v):
+        z = np.zeros(q.shape)
+        return z, z
+
+    def to_dict(self) -> dict:
+        return {"kind": "none"}
+
+
+@dataclass(frozen=True, kw_only=True)
+class ManipulabilityGradient:
+    """Case 2, eq. 48: ``g = k ∂det(J Jᵀ)/∂q``, analytic, with its exact rate.
+
+    With ``A = J Jᵀ``, ``P = A⁻¹ J`` and ``H_k = ∂J/∂q_k``:
+    ``g_k = 2k det(A) ⟨P, H_k⟩``; differentiating,
+    ``ġ_k = 2k [ḋet ⟨P, H_k⟩ + det (⟨Ṗ, H_k⟩ + ⟨P, Ḣ_k⟩)]`` with
+    ``ḋet = 2 det ⟨P, J̇⟩`` and ``Ṗ = A⁻¹ (J̇ − Ȧ P)``.
+
+    Attributes:
+        gain: k [rad/s per unit of det(JJᵀ)/rad]; the paper uses 1.
+    """
+
+    gain: float = 1.0
+
+    def evaluate(self, model, q, v):
+        J, H, Hd = model.jacobian_derivatives(q, v)
+        Jdot = np.einsum("ijk,k->ij", H, v)
+        A = J @ J.T
+        det = np.linalg.det(A)
+        if det <= 1e-14:
+            raise SingularConfigurationError(
+                f"det(J Jᵀ) = {det:.3g} at q = {q}: the arm is at a singularity, the manipulability "
+                f"gradient is undefined there. Start from a configuration away from it."
+            )
+        P = np.linalg.solve(A, J)
+        Adot = Jdot @ J.T
+        Adot = Adot + Adot.T
+        Pdot = np.linalg.solve(A, Jdot - Adot @ P)
+        det_dot = 2.0 * det * np.sum(P * Jdot)
+        PH = np.einsum("ij,ijk->k", P, H)
+        g = 2.0 * self.gain * det * PH
+        gdot = 2.0 * self.gain * (
+            det_dot * PH + det * (np.einsum("ij,ijk->k", Pdot, H) + np.einsum("ij,ijk->k", P, Hd))
+        )
+        return g, gdot
+
+    def to_dict(self) -> dict:
+        return {"kind": "manipulability", "gain": self.gain}
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class LinearSubtask:
+    """``g = K q + b``, ``ġ = K q̇``."""
+
+    matrix: np.ndarray
+    offset: np.ndarray | None = None
+    label: str = "linear"
+
+    def __post_init__(self) -> None:
+        K = np.atleast_2d(np.asarray(self.matrix, dtype=float))
+        if K.shape[0] != K.shape[1]:
+            raise ParameterError(f"LinearSubtask.matrix must be square (n×n), got {K.shape}.")
+        K.setflags(write=False)
+        object.__setattr__(self, "matrix", K)
+        b = np.zeros(K.shape[0]) if self.offset is None else np.asarray(self.offset, dtype=float)
+        object.__setattr__(self, "offset", b)
+
+    def evaluate(self, model, q, v):
+        return self.matrix @ q + self.offset, self.matrix @ v
+
+    def to_dict(self) -> dict:
+        return {"kind": "linear", "label": self.label, "matrix": self.matrix.tolist(), "offset": self.offset.tolist()}
+
+
+class Case3Variant(enum.Enum):
+    """The two readings of the paper's case 3 (they disagree, see docs/paper-fidelity.md)."""
+
+    TEXT = "text"
+    """As printed: ``g = −2(q3 − q2 + 0.5 q1) [1, −1, 1]ᵀ``."""
+    GRADIENT = "gradient"
+    """The true negative gradient of eq. 49: ``g = −2(q3 − q2 + 0.5 q1) [0.5, −1, 1]ᵀ``."""
+
+
+def paper_case3(variant: Case3Variant = Case3Variant.TEXT) -> LinearSubtask:
+    """Case 3: eq. 49, ``f = ((q3 − 0.5 q2) − 0.5 (q2 − q1))² = (q3 − q2 + 0.5 q1)²``."""
+    s = np.array([0.5, -1.0, 1.0])  # f = (s·q)²
+    direction = np.array([1.0, -1.0, 1.0]) if Case3Variant(variant) is Case3Variant.TEXT else s
+    return LinearSubtask(matrix=-2.0 * np.outer(direction, s), label=f"case3_{Case3Variant(variant).value}")
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class JointLimitAvoidance:
+    """``g = −k ∇w`` with ``w = (1/2n) Σ ((q_i − q̄_i)/(q_max,i − q_min,i))²``: pulls each
+    joint towards the middle of its range."""
+
+    gain: float = 1.0
+
+    def evaluate(self, model, q, v):
+        lo, hi = model.lower_limits, model.upper_limits
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
+            raise ParameterError(
+                "JointLimitAvoidance needs finite joint limits in the URDF for every joint; "
+                f"got lower {lo.tolist()} and upper {hi.tolist()}."
+            )
+        scale = -self.gain / (q.size * (hi - lo) ** 2)
+        return scale * (q - 0.5 * (lo + hi)), scale * v
+
+    def to_dict(self) -> dict:
+        return {"kind": "joint_limits", "gain": self.gain}
+
+
+@dataclass(frozen=True)
+class CallableSubtask:
+    """A user's own subtask: ``fn(model, q, v) -> (g, ġ)``."""
+
+    fn: Callable[..., tuple[np.ndarray, np.ndarray]]
+    label: str = field(default="callable")
+
+    def evaluate(self, model, q, v):
+        g, gdot = self.fn(model, q, v)
+        return np.asarray(g, dtype=float), np.asarray(gdot, dtype=float)
+
+    def to_dict(self) -> dict:
+        return {"kind": "callable", "label": self.label}

@@ -1,0 +1,192 @@
+"""The reproduction of the paper's section 7: three cases × two controllers, Tables 2 and 3
+beside the paper's, Figures 4–9, a summary and every run's results file."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from . import metrics
+from .results import Results
+from .scenario import PAPER_CASES, Scenario, paper_scenario, run
+
+__all__ = ["PAPER_TABLE3", "PAPER_TABLE2", "reproduce", "RunRecord", "table3_rows", "table2_rows"]
+
+#: Table 3: L²[e(1)], L²[e(2)] (eq. 50) for the proposed controller and Rani & Kumar 2016 [m].
+PAPER_TABLE3 = {
+    "g1": {"proposed": (0.0354, 0.0323), "baseline": (0.5849, 0.8532)},
+    "g2": {"proposed": (0.0263, 0.0222), "baseline": (0.7483, 1.1624)},
+    "g3": {"proposed": (0.0298, 0.0279), "baseline": (0.6997, 1.0503)},
+}
+#: Table 2: peak current [A] and voltage [V] per link for the proposed controller.
+PAPER_TABLE2 = {
+    "g1": {"current": (5.9, 1.8, 2.0), "voltage": (70.0, 60.0, 65.0)},
+    "g2": {"current": (5.9, 1.8, 2.0), "voltage": (60.0, 40.0, 35.0)},
+    "g3": {"current": (5.7, 1.6, 2.2), "voltage": (75.0, 50.0, 40.0)},
+}
+CONTROLLERS = ("proposed", "baseline")
+
+
+@dataclass
+class RunRecord:
+    case: str
+    controller: str
+    results: Results
+    path: Path | None = None
+
+    def summary(self) -> dict:
+        s = metrics.summary(self.results)
+        return {"case": self.case, "controller": self.controller, "rmse": s["rmse"],
+                "rmse_subtask": s["rmse_subtask"], "peak_current": s["peak_current"],
+                "peak_voltage": s["peak_voltage"], "status": s["status"], "final_time": s["final_time"],
+                "wall_time": self.results.wall_time}
+
+
+def _one(args) -> tuple[str, str, Results]:
+    case, controller, scenario = args
+    return case, controller, run(scenario)
+
+
+def scenarios_for(horizon: float | None = None, *, variant: str = "reproduction", start: str = "on_path",
+                  cases=tuple(PAPER_CASES), controllers=CONTROLLERS) -> list[tuple[str, str, Scenario]]:
+    out = []
+    for case in cases:
+        for controller in controllers:
+            s = paper_scenario(case, controller, variant=variant, start=start)
+            if horizon is not None:
+                s = s.replace(**{"simulation.horizon": float(horizon)})
+            out.append((case, controller, s))
+    return out
+
+
+def reproduce(out_dir: str | Path, *, horizon: float | None = None, variant: str = "reproduction",
+              start: str = "on_path", jobs: int | None = None,
+              progress: Callable[[str], None] | None = print) -> list[RunRecord]:
+    """Run every case and controller, write tables, figures, summary and results files."""
+    out = Path(out_dir)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    todo = scenarios_for(horizon, variant=variant, start=start)
+    jobs = jobs or min(len(todo), os.cpu_count() or 1)
+    records: list[RunRecord] = []
+    say = progress or (lambda _msg: None)
+    say(f"running {len(todo)} simulations ({variant}, start {start}) on {jobs} process(es)…")
+    if jobs > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            for done, (case, controller, res) in enumerate(pool.map(_one, todo), start=1):
+                records.append(_save(out, case, controller, res))
+                say(_progress_line(done, len(todo), records[-1]))
+    else:
+        for done, item in enumerate(todo, start=1):
+            case, controller, res = _one(item)
+            records.append(_save(out, case, controller, res))
+            say(_progress_line(done, len(todo), records[-1]))
+    write_outputs(out, records)
+    say("")
+    say(format_table3(records))
+    say("")
+    say(format_table2(records))
+    return records
+
+
+def _progress_line(done, total, rec: RunRecord) -> str:
+    s = rec.summary()
+    rmse = ", ".join(f"{x:.4f}" for x in s["rmse"])
+    return f"[{done}/{total}] {rec.case} {rec.controller:8s} L2[e] = ({rmse}) m  {s['status']}  ({s['wall_time']:.1f} s)"
+
+
+def _save(out: Path, case: str, controller: str, res: Results) -> RunRecord:
+    path = res.save(out / "runs" / f"{case}_{controller}.npz")
+    return RunRecord(case, controller, res, path)
+
+
+def table3_rows(records: list[RunRecord]) -> list[dict]:
+    by = {(r.case, r.controller): r.summary() for r in records}
+    rows = []
+    for case in PAPER_CASES:
+        row = {"case": case}
+        for ctrl in CONTROLLERS:
+            s = by.get((case, ctrl))
+            for i in range(2):
+                row[f"{ctrl}_e{i + 1}_ours"] = None if s is None else s["rmse"][i]
+                row[f"{ctrl}_e{i + 1}_paper"] = PAPER_TABLE3[case][ctrl][i]
+        p, b = by.get((case, "proposed")), by.get((case, "baseline"))
+        row["baseline_over_proposed_e1"] = None if not (p and b) else b["rmse"][0] / p["rmse"][0]
+        row["baseline_over_proposed_e2"] = None if not (p and b) else b["rmse"][1] / p["rmse"][1]
+        row["proposed_status"] = None if p is None else p["status"]
+        row["baseline_status"] = None if b is None else b["status"]
+        rows.append(row)
+    return rows
+
+
+def table2_rows(records: list[RunRecord]) -> list[dict]:
+    by = {(r.case, r.controller): r.summary() for r in records}
+    rows = []
+    for link in range(3):
+        row = {"link": link + 1}
+        for case in PAPER_CASES:
+            s = by.get((case, "proposed"))
+            row[f"{case}_current_ours"] = None if s is None else s["peak_current"][link]
+            row[f"{case}_current_paper"] = PAPER_TABLE2[case]["current"][link]
+            row[f"{case}_voltage_ours"] = None if s is None else s["peak_voltage"][link]
+            row[f"{case}_voltage_paper"] = PAPER_TABLE2[case]["voltage"][link]
+        rows.append(row)
+    return rows
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def write_outputs(out: Path, records: list[RunRecord]) -> None:
+    from .plots import actuator_figure, tracking_figure
+    import matplotlib.pyplot as plt
+
+    _write_csv(out / "table3.csv", table3_rows(records))
+    _write_csv(out / "table2.csv", table2_rows(records))
+    (out / "summary.json").write_text(json.dumps([r.summary() for r in records], indent=2))
+    by = {(r.case, r.controller): r.results for r in records}
+    for k, case in enumerate(PAPER_CASES):
+        prop = by.get((case, "proposed"))
+        if prop is None:
+            continue
+        fig = tracking_figure(prop, f"Figure {4 + k}: proposed controller, case {case}", baseline=by.get((case, "baseline")))
+        fig.savefig(out / f"fig{4 + k}.png", dpi=110)
+        plt.close(fig)
+        fig = actuator_figure(prop, f"Figure {7 + k}: proposed controller, case {case}")
+        fig.savefig(out / f"fig{7 + k}.png", dpi=110)
+        plt.close(fig)
+
+
+def format_table3(records: list[RunRecord]) -> str:
+    lines = ["Table 3: L2[e] (eq. 50) [m], ours vs paper",
+             f"{'case':5s} {'proposed e1':>22s} {'baseline e1':>22s} {'proposed e2':>22s} {'baseline e2':>22s}"]
+    for row in table3_rows(records):
+        cells = []
+        for i in (1, 2):
+            for ctrl in CONTROLLERS:
+                ours = row[f"{ctrl}_e{i}_ours"]
+                cells.append(f"{'—' if ours is None else f'{ours:.4f}':>9s} (paper {row[f'{ctrl}_e{i}_paper']:.4f})")
+        lines.append(f"{row['case']:5s} {cells[0]:>22s} {cells[1]:>22s} {cells[2]:>22s} {cells[3]:>22s}")
+    return "\n".join(lines)
+
+
+def format_table2(records: list[RunRecord]) -> str:
+    lines = ["Table 2: peak |I| [A] and |U| [V] of the proposed controller, ours (paper)"]
+    header = "link " + "".join(f"{case + ' current':>20s}{case + ' voltage':>20s}" for case in PAPER_CASES)
+    lines.append(header)
+    for row in table2_rows(records):
+        cells = ""
+        for case in PAPER_CASES:
+            c, v = row[f"{case}_current_ours"], row[f"{case}_voltage_ours"]
+            cells += f"{'—' if c is None else f'{c:.2f}':>10s} ({row[f'{case}_current_paper']:.1f})      "
+            cells += f"{'—' if v is None else f'{v:.1f}':>10s} ({row[f'{case}_voltage_paper']:.0f})      "
+        lines.append(f"{row['link']:<5d}{cells}")
+    return "\n".join(lines)
