@@ -46,3 +46,16 @@ def test_open_loop_simulation_follows_the_voltages():
     # early on the arm moves slowly, so the currents follow the R–L step response up to back-EMF
     assert np.allclose(x[-1, 6:], voltage / 1.0 * (1 - np.exp(-0.1 / 5.0)), rtol=5e-2)
     assert np.array_equal(np.sign(x[-1, 6:]), np.sign(voltage))
+
+
+def test_replay_html_example_writes_a_page_and_replays_saved_results(tmp_path, capsys):
+    example = load_example("replay_html")
+    out = tmp_path / "replay"
+    path = example.main(["--out", str(out), "--horizon", "0.5", "--dt", "5e-3"])
+    assert path == out / "replay.html" and path.is_file()
+    html = path.read_text(encoding="utf-8")
+    assert 0.5e6 < len(html) < 2e6 and 'id="rled-time"' in html
+    saved = out / "open_loop_run.npz"
+    assert saved.is_file() and "replay of 0.5 s" in capsys.readouterr().out
+    again = example.main(["--results", str(saved), "--out", str(tmp_path / "again"), "--speed", "2"])
+    assert again.is_file()

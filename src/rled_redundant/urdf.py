@@ -231,7 +231,7 @@ def resolve_robot(name_or_path: str | Path) -> tuple[str, list[str]]:
     if key in _EXAMPLE_ROBOT_DATA:
         root = example_robot_data_dir()
         path = root / _EXAMPLE_ROBOT_DATA[key]
-        return path.read_text(), [str(root.parent), str(root)]
+        return path.read_text(), [str(root.parent.parent), str(root.parent), str(root)]
     path = Path(name_or_path).expanduser()
     if not path.is_file():
         raise UrdfNotFoundError(
