@@ -36,11 +36,16 @@ def rmse_subtask(results: Results, t0: float | None = None) -> float:
     return l2_norm(results["e_N"], results.t, t0)
 
 
-def peak_abs(results: Results, signal: str) -> list[float]:
-    """Peak |s_i| per joint (Table 2's peak currents and voltages)."""
+def peak_abs(results: Results, signal: str, t0: float | None = None) -> list[float]:
+    """Peak |s_i| per joint (Table 2's peak currents and voltages), from ``t0`` on."""
     if signal not in results:
         return []
-    return np.max(np.abs(results[signal]), axis=0).tolist()
+    values = results[signal]
+    if t0 is not None:
+        values = values[results.t >= t0 - 1e-12]
+    if values.shape[0] == 0:
+        return []
+    return np.max(np.abs(values), axis=0).tolist()
 
 
 def summary(results: Results) -> dict:
@@ -49,6 +54,8 @@ def summary(results: Results) -> dict:
         "rmse_subtask": rmse_subtask(results),
         "peak_current": peak_abs(results, "I"),
         "peak_voltage": peak_abs(results, "U"),
+        "peak_current_after_1s": peak_abs(results, "I", 1.0),
+        "peak_voltage_after_1s": peak_abs(results, "U", 1.0),
         "status": results.status,
         "final_time": results.final_time,
     }

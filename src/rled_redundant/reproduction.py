@@ -15,7 +15,8 @@ from . import metrics
 from .results import Results
 from .scenario import PAPER_CASES, Scenario, paper_scenario, run
 
-__all__ = ["PAPER_TABLE3", "PAPER_TABLE2", "reproduce", "RunRecord", "table3_rows", "table2_rows"]
+__all__ = ["PAPER_TABLE3", "PAPER_TABLE2", "reproduce", "RunRecord", "table3_rows", "table2_rows",
+           "format_table2", "format_table3", "write_outputs", "scenarios_for"]
 
 #: Table 3: L²[e(1)], L²[e(2)] (eq. 50) for the proposed controller and Rani & Kumar 2016 [m].
 PAPER_TABLE3 = {
@@ -43,7 +44,8 @@ class RunRecord:
         s = metrics.summary(self.results)
         return {"case": self.case, "controller": self.controller, "rmse": s["rmse"],
                 "rmse_subtask": s["rmse_subtask"], "peak_current": s["peak_current"],
-                "peak_voltage": s["peak_voltage"], "status": s["status"], "final_time": s["final_time"],
+                "peak_voltage": s["peak_voltage"], "peak_current_after_1s": s["peak_current_after_1s"],
+                "peak_voltage_after_1s": s["peak_voltage_after_1s"], "status": s["status"], "final_time": s["final_time"],
                 "wall_time": self.results.wall_time}
 
 
@@ -134,6 +136,10 @@ def table2_rows(records: list[RunRecord]) -> list[dict]:
             row[f"{case}_current_paper"] = PAPER_TABLE2[case]["current"][link]
             row[f"{case}_voltage_ours"] = None if s is None else s["peak_voltage"][link]
             row[f"{case}_voltage_paper"] = PAPER_TABLE2[case]["voltage"][link]
+            late_i = None if s is None or not s["peak_current_after_1s"] else s["peak_current_after_1s"][link]
+            late_u = None if s is None or not s["peak_voltage_after_1s"] else s["peak_voltage_after_1s"][link]
+            row[f"{case}_current_after_1s_ours"] = late_i
+            row[f"{case}_voltage_after_1s_ours"] = late_u
         rows.append(row)
     return rows
 
@@ -179,14 +185,16 @@ def format_table3(records: list[RunRecord]) -> str:
 
 
 def format_table2(records: list[RunRecord]) -> str:
-    lines = ["Table 2: peak |I| [A] and |U| [V] of the proposed controller, ours (paper)"]
-    header = "link " + "".join(f"{case + ' current':>20s}{case + ' voltage':>20s}" for case in PAPER_CASES)
+    lines = ["Table 2: peak |I| [A] and |U| [V] of the proposed controller, ours (paper); "
+             "in brackets [ ] our peaks after the first second"]
+    header = "link " + "".join(f"{case + ' current':>24s}{case + ' voltage':>20s}" for case in PAPER_CASES)
     lines.append(header)
     for row in table2_rows(records):
         cells = ""
         for case in PAPER_CASES:
             c, v = row[f"{case}_current_ours"], row[f"{case}_voltage_ours"]
-            cells += f"{'—' if c is None else f'{c:.2f}':>10s} ({row[f'{case}_current_paper']:.1f})      "
-            cells += f"{'—' if v is None else f'{v:.1f}':>10s} ({row[f'{case}_voltage_paper']:.0f})      "
+            cl, vl = row[f"{case}_current_after_1s_ours"], row[f"{case}_voltage_after_1s_ours"]
+            cells += f"{'—' if c is None else f'{c:.2f}':>7s} [{'—' if cl is None else f'{cl:.2f}'}] ({row[f'{case}_current_paper']:.1f})  "
+            cells += f"{'—' if v is None else f'{v:.0f}':>6s} [{'—' if vl is None else f'{vl:.0f}'}] ({row[f'{case}_voltage_paper']:.0f})  "
         lines.append(f"{row['link']:<5d}{cells}")
     return "\n".join(lines)
