@@ -8,6 +8,7 @@ a floor on δ) are the standard ones of Ioannou & Sun, "Robust Adaptive Control"
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,7 +57,7 @@ class Modifications:
 
 def robust_term(rho: float, error: np.ndarray, delta: float) -> np.ndarray:
     """``ρ̂² s / (ρ̂ ‖s‖ + δ)`` — the adaptive robust term of eqs. 29 (s = r) and 33 (s = e₁)."""
-    denominator = rho * np.sqrt(error @ error) + delta
+    denominator = rho * math.sqrt(float(error @ error)) + delta
     if denominator <= 0.0:
         return np.zeros_like(error)
     return (rho * rho / denominator) * error
@@ -64,22 +65,21 @@ def robust_term(rho: float, error: np.ndarray, delta: float) -> np.ndarray:
 
 def bound_regressor(v: np.ndarray) -> np.ndarray:
     """``B = [1, ‖q̇‖, 1, 1]`` of eq. 28, so that ``ρ = Bᵀφ = b1 + b2‖q̇‖ + b3 + ε_N``."""
-    return np.array([1.0, np.sqrt(v @ v), 1.0, 1.0])
+    return np.array([1.0, math.sqrt(float(v @ v)), 1.0, 1.0])
 
 
 def current_bound_regressor(v: np.ndarray) -> np.ndarray:
     """``D`` with ``ρ₁ = Dᵀψ`` (eq. 33); the paper never gives D (Γ_ψ = I₂ says it has two
     entries). We take ``D = [1, ‖q̇‖]``: a constant for K_d and a speed-proportional part
     for the approximation error ε₁ of H = R I + k_v q̇ + L İ_d."""
-    return np.array([1.0, np.sqrt(v @ v)])
+    return np.array([1.0, math.sqrt(float(v @ v))])
 
 
 def weight_rate(gamma: float, basis: np.ndarray, error: np.ndarray, weights: np.ndarray, sigma: float = 0.0) -> np.ndarray:
     """``Ŵ̇ = Γ (ξ sᵀ − σ Ŵ)`` with Γ = γ I: eq. 35 (s = r) and eq. 36 (s = e₁), σ = 0 in the paper."""
-    rate = np.outer(basis, error)
     if sigma:
-        rate -= sigma * weights
-    return gamma * rate
+        return gamma * (basis[:, None] * error - sigma * weights)
+    return (gamma * basis)[:, None] * error
 
 
 def bound_rate(
@@ -88,6 +88,8 @@ def bound_rate(
 ) -> np.ndarray:
     """``θ̂̇ = Γ (B ‖s‖ − σ (θ̂ − θ̂₀))``, projected onto ``[0, upper]``: eq. 37 (θ = φ, s = r)
     and eq. 38 (θ = ψ, s = e₁)."""
+    if not sigma and upper is None:
+        return (gamma * error_norm) * regressor
     rate = gamma * (regressor * error_norm - sigma * (theta - theta0))
     if upper is not None:
         rate = np.where((theta >= upper) & (rate > 0.0), 0.0, rate)

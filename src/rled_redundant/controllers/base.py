@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -29,16 +30,23 @@ class StateLayout:
             self.slices[name] = slice(start, start + size)
             start += size
         self.size = start
+        # how view() reads each part: a scalar index, a flat slice, or a slice to reshape
+        self._readers = {
+            name: (self.slices[name].start, None) if shape == () else (self.slices[name], shape if len(shape) > 1 else None)
+            for name, shape in shapes.items()
+        }
 
     def view(self, z: np.ndarray, name: str) -> np.ndarray | float:
-        part = z[self.slices[name]]
-        shape = self.shapes[name]
-        return float(part[0]) if shape == () else part.reshape(shape)
+        where, shape = self._readers[name]
+        if shape is None:
+            return z[where]
+        return z[where].reshape(shape)
 
     def pack(self, **parts) -> np.ndarray:
         z = np.empty(self.size)
+        slices = self.slices
         for name, value in parts.items():
-            z[self.slices[name]] = np.ravel(value)
+            z[slices[name]] = value.ravel() if isinstance(value, np.ndarray) and value.ndim > 1 else value
         return z
 
 
@@ -154,7 +162,7 @@ class TaskSpaceStage:
         rho = float(B @ phi)                                                    # eq. 28, ρ̂ = Bᵀφ̂
         force = eq29_generalized_force(terms, g.K1, W.T @ xi, rho, delta)       # eq. 29
         dW = weight_rate(g.gamma_W, xi, terms.r, W, mods.sigma_weights)         # eq. 35
-        r_norm = float(np.sqrt(terms.r @ terms.r))
+        r_norm = math.sqrt(float(terms.r @ terms.r))
         dphi = bound_rate(g.gamma_phi, B, r_norm, phi, g.phi0, mods.sigma_bounds, mods.bound_max)  # eq. 37
         ddelta = delta_rate(g.gamma_delta, delta, mods.delta_floor)            # δ̇ = −γδ
         return force, dW, dphi, ddelta, terms, xi, rho

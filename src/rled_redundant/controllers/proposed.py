@@ -24,6 +24,7 @@ the split eq. 21 makes for X. The rate İ̂_d is either
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -156,7 +157,7 @@ class ProposedController:
             m = self.motors
             U = U + m.resistance * current + m.back_emf_constant * v + m.inductance * Id_rate  # Ĥ
         dW1 = weight_rate(cg.gamma_W1, xi1, e1, W1, mods.sigma_weights)                        # eq. 36
-        e1_norm = float(np.sqrt(e1 @ e1))
+        e1_norm = math.sqrt(float(e1 @ e1))
         dpsi = bound_rate(cg.gamma_psi, D, e1_norm, psi, cg.psi0, mods.sigma_bounds, mods.bound_max)  # eq. 38
         ddelta1 = delta_rate(cg.gamma_delta1, delta1, mods.delta1_floor)                          # δ̇₁ = −γ₁δ₁
         rate = L.pack(W=dW, W1=dW1, phi=dphi, psi=dpsi, delta=ddelta, delta1=ddelta1, **extra)
