@@ -1,4 +1,4 @@
-"""The ``rled-redundant`` command: reproduce, run, replay, scenarios."""
+"""The ``rled-redundant`` command: reproduce, run, sweep, replay, scenarios."""
 
 from __future__ import annotations
 
@@ -64,7 +64,26 @@ def _cmd_run(args) -> int:
     summary = metrics.summary(results)
     print(json.dumps({"scenario": scenario.name, **summary, "wall_time": results.wall_time, "results": str(path)},
                      indent=2))
+    if not results.completed:
+        print(f"rled-redundant: the run {results.status}; the {results.t.size} samples before that are "
+              f"saved in {path}.", file=sys.stderr)
     return 0 if results.completed else 1
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import progress_bar, sweep
+
+    result = sweep(args.scenario, args.runs, args.seed, horizon=args.horizon, out=args.out, workers=args.workers,
+                   scheduler=args.scheduler, resume=args.resume, progress=None if args.quiet else progress_bar)
+    for controller, (completed, total) in result.survival().items():
+        print(f"{controller}: {completed}/{total} runs completed")
+    print(f"ran {result.ran} runs in {result.wall_time:.1f} s; wrote "
+          + ", ".join(str(p) for k, p in result.paths.items() if k != "metadata"))
+    if result.missing:
+        print(f"rled-redundant: {len(result.missing)} runs got no row (their worker was lost: "
+              f"{result.missing_reason}); run the same command with --resume to finish them.", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _cmd_scenarios(args) -> int:
@@ -98,6 +117,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", help="folder for the results file (default: out)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("sweep", help="Monte Carlo sweep: perturbed true plants, every controller on each draw")
+    p.add_argument("scenario", help="scenario file or shipped name (e.g. paper); ranges from its [sweep] section")
+    p.add_argument("--runs", type=int, required=True, help="number of draws")
+    p.add_argument("--seed", type=int, required=True, help="seed: draw i depends on (seed, i) only")
+    p.add_argument("--horizon", type=float, default=None, help="final time of every run [s] (default: the scenario's)")
+    p.add_argument("--out", default="out/sweep", help="output folder (default: out/sweep)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on an existing Dask cluster (e.g. tcp://10.0.0.5:8786) instead of local processes")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--resume", action="store_true", help="finish the table in --out, skipping the runs it has")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("scenarios", help="list the shipped scenarios")
     p.set_defaults(func=_cmd_scenarios)

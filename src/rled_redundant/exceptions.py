@@ -51,3 +51,7 @@ class ScenarioError(RledError, ValueError):
 
 class SimulationDiverged(RledError):
     """Raised only on request; normally a diverging run ends with a status instead."""
+
+
+class ResultsNotFoundError(RledError, FileNotFoundError):
+    """A results file to load does not exist."""

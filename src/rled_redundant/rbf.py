@@ -73,6 +73,11 @@ class RBFNetwork:
         return cls(centers=np.repeat(levels[:, None], dim, axis=1), widths=width,
                    input_scale=input_scale, input_offset=input_offset, form=form)
 
+    @classmethod
+    def paper(cls, dim: int) -> "RBFNetwork":
+        """Section 7's configuration: 5 nodes, centres spread over −2…2, σ = 0.2, raw inputs."""
+        return cls.diagonal(5, dim, low=-2.0, high=2.0, width=0.2)
+
     @property
     def nodes(self) -> int:
         return self.centers.shape[0]

@@ -49,7 +49,10 @@ def gram_inverse(J: np.ndarray) -> np.ndarray:
         if not det > 0.0:
             raise SingularConfigurationError(_singular_message(det))
         return adj / det
-    return np.linalg.inv(A)
+    try:
+        return np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        raise SingularConfigurationError(_singular_message(float(np.linalg.det(A)))) from None
 
 
 def _singular_message(det: float) -> str:

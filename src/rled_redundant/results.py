@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .exceptions import ResultsNotFoundError
+
 __all__ = ["Results", "COMPLETED"]
 
 COMPLETED = "completed"
@@ -67,7 +69,7 @@ class Results:
     def load(cls, path: str | Path) -> "Results":
         path = Path(path)
         if not path.is_file():
-            raise FileNotFoundError(f"Results file not found: '{path}'. Give the .npz written by `rled-redundant run`.")
+            raise ResultsNotFoundError(f"Results file not found: '{path}'. Give the .npz written by `rled-redundant run`.")
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             signals = {k[len("signal__"):]: data[k] for k in data.files if k.startswith("signal__")}

@@ -1,0 +1,148 @@
+"""`rled-redundant reproduce` on a short horizon, checked file by file: the tables beside
+the paper's numbers, the summary against the saved runs, the figures, the runs."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+from rled_redundant import metrics
+from rled_redundant.cli import main
+from rled_redundant.reproduction import table2_rows, table3_rows
+from rled_redundant.results import Results
+
+HORIZON = 0.3
+CASES = ("g1", "g2", "g3")
+CONTROLLERS = ("proposed", "baseline")
+
+#: Table 3 of the paper: L²[e(1)], L²[e(2)] (eq. 50) [m], proposed and Rani & Kumar 2016
+TABLE3 = {
+    "g1": {"proposed": (0.0354, 0.0323), "baseline": (0.5849, 0.8532)},
+    "g2": {"proposed": (0.0263, 0.0222), "baseline": (0.7483, 1.1624)},
+    "g3": {"proposed": (0.0298, 0.0279), "baseline": (0.6997, 1.0503)},
+}
+#: Table 2 of the paper: peak current [A] and voltage [V] per link, proposed controller
+TABLE2 = {
+    "g1": {"current": (5.9, 1.8, 2.0), "voltage": (70.0, 60.0, 65.0)},
+    "g2": {"current": (5.9, 1.8, 2.0), "voltage": (60.0, 40.0, 35.0)},
+    "g3": {"current": (5.7, 1.6, 2.2), "voltage": (75.0, 50.0, 40.0)},
+}
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduction")
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = main(["reproduce", "--out", str(out), "--horizon", str(HORIZON), "--jobs", "2"])
+    return code, out, stdout.getvalue()
+
+
+@pytest.fixture(scope="module")
+def summary(reproduced):
+    return json.loads((reproduced[1] / "summary.json").read_text())
+
+
+def read_csv(path):
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def by_run(summary):
+    return {(rec["case"], rec["controller"]): rec for rec in summary}
+
+
+@pytest.mark.slow
+def test_reproduce_succeeds_and_reports(reproduced):
+    code, out, stdout = reproduced
+    assert code == 0
+    assert "running 6 simulations" in stdout and "[6/6]" in stdout
+    assert "Table 3" in stdout and "Table 2" in stdout
+    assert f"wrote {out}/table3.csv" in stdout
+
+
+@pytest.mark.slow
+def test_summary_has_one_record_per_case_and_controller(summary):
+    assert len(summary) == 6
+    assert {(r["case"], r["controller"]) for r in summary} == {(c, k) for c in CASES for k in CONTROLLERS}
+    for rec in summary:
+        assert {"case", "controller", "rmse", "rmse_subtask", "peak_current", "peak_voltage", "status"} <= set(rec)
+        assert len(rec["rmse"]) == 2 and len(rec["peak_current"]) == 3 and len(rec["peak_voltage"]) == 3
+        assert rec["status"] == "completed"
+        assert rec["final_time"] == pytest.approx(HORIZON)
+
+
+@pytest.mark.slow
+def test_summary_matches_the_saved_runs(reproduced, summary):
+    runs = reproduced[1] / "runs"
+    assert sorted(p.name for p in runs.iterdir()) == sorted(f"{c}_{k}.npz" for c in CASES for k in CONTROLLERS)
+    for (case, controller), rec in by_run(summary).items():
+        res = Results.load(runs / f"{case}_{controller}.npz")
+        assert res.completed and res.final_time == pytest.approx(HORIZON)
+        assert res.config["scenario"]["subtask"]["kind"] == {"g1": "none", "g2": "manipulability",
+                                                             "g3": "case3_text"}[case]
+        assert res.config["controller"]["kind"] == controller
+        assert rec["rmse"] == metrics.rmse_per_coordinate(res)
+        assert rec["rmse_subtask"] == metrics.rmse_subtask(res)
+        assert rec["peak_current"] == np.abs(res["I"]).max(axis=0).tolist()
+        assert rec["peak_voltage"] == np.abs(res["U"]).max(axis=0).tolist()
+
+
+@pytest.mark.slow
+def test_table3_is_ours_beside_the_papers(reproduced, summary):
+    rows = read_csv(reproduced[1] / "table3.csv")
+    assert [r["case"] for r in rows] == list(CASES)
+    runs = by_run(summary)
+    for row in rows:
+        case = row["case"]
+        for ctrl in CONTROLLERS:
+            for i in (1, 2):
+                assert float(row[f"{ctrl}_e{i}_paper"]) == TABLE3[case][ctrl][i - 1]
+                assert float(row[f"{ctrl}_e{i}_ours"]) == runs[(case, ctrl)]["rmse"][i - 1]
+            assert row[f"{ctrl}_status"] == "completed"
+        for i in (1, 2):
+            ratio = runs[(case, "baseline")]["rmse"][i - 1] / runs[(case, "proposed")]["rmse"][i - 1]
+            assert float(row[f"baseline_over_proposed_e{i}"]) == pytest.approx(ratio, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_table2_is_ours_beside_the_papers(reproduced, summary):
+    rows = read_csv(reproduced[1] / "table2.csv")
+    assert [r["link"] for r in rows] == ["1", "2", "3"]
+    runs = by_run(summary)
+    for k, row in enumerate(rows):
+        for case in CASES:
+            assert float(row[f"{case}_current_paper"]) == TABLE2[case]["current"][k]
+            assert float(row[f"{case}_voltage_paper"]) == TABLE2[case]["voltage"][k]
+            assert float(row[f"{case}_current_ours"]) == runs[(case, "proposed")]["peak_current"][k]
+            assert float(row[f"{case}_voltage_ours"]) == runs[(case, "proposed")]["peak_voltage"][k]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("number", range(4, 10))
+def test_figures_are_real_pngs(reproduced, number):
+    path = reproduced[1] / f"fig{number}.png"
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert path.stat().st_size > 30_000
+    image = matplotlib.image.imread(path)
+    assert image.shape[0] > 300 and image.shape[1] > 1000  # three panels side by side
+    assert image[..., :3].std() > 0.05  # something is drawn on it
+
+
+def test_tables_without_runs_still_show_the_papers_numbers():
+    rows = table3_rows([])
+    assert [r["case"] for r in rows] == list(CASES)
+    for row in rows:
+        assert row["proposed_e1_ours"] is None and row["baseline_over_proposed_e1"] is None
+        assert (row["proposed_e1_paper"], row["proposed_e2_paper"]) == TABLE3[row["case"]]["proposed"]
+        assert (row["baseline_e1_paper"], row["baseline_e2_paper"]) == TABLE3[row["case"]]["baseline"]
+    rows = table2_rows([])
+    assert [r["link"] for r in rows] == [1, 2, 3]
+    assert [r["g3_voltage_paper"] for r in rows] == list(TABLE2["g3"]["voltage"])
+    assert rows[0]["g1_current_ours"] is None
