@@ -62,7 +62,8 @@ def by_run(summary):
 def test_reproduce_succeeds_and_reports(reproduced):
     code, out, stdout = reproduced
     assert code == 0
-    assert "running 6 simulations" in stdout and "[6/6]" in stdout
+    # 3 cases × (proposed, baseline), plus the baseline on the torque-driven arm for each case
+    assert "running 9 simulations" in stdout and "[9/9]" in stdout
     assert "Table 3" in stdout and "Table 2" in stdout
     assert f"wrote {out}/table3.csv" in stdout
 
@@ -81,7 +82,8 @@ def test_summary_has_one_record_per_case_and_controller(summary):
 @pytest.mark.slow
 def test_summary_matches_the_saved_runs(reproduced, summary):
     runs = reproduced[1] / "runs"
-    assert sorted(p.name for p in runs.iterdir()) == sorted(f"{c}_{k}.npz" for c in CASES for k in CONTROLLERS)
+    assert sorted(p.name for p in runs.iterdir()) == sorted(
+        f"{c}_{k}.npz" for c in CASES for k in (*CONTROLLERS, "baseline_torque"))
     for (case, controller), rec in by_run(summary).items():
         res = Results.load(runs / f"{case}_{controller}.npz")
         assert res.completed and res.final_time == pytest.approx(HORIZON)
@@ -109,6 +111,9 @@ def test_table3_is_ours_beside_the_papers(reproduced, summary):
         for i in (1, 2):
             ratio = runs[(case, "baseline")]["rmse"][i - 1] / runs[(case, "proposed")]["rmse"][i - 1]
             assert float(row[f"baseline_over_proposed_e{i}"]) == pytest.approx(ratio, rel=1e-12)
+            torque_run = Results.load(reproduced[1] / "runs" / f"{case}_baseline_torque.npz")
+            assert "I" not in torque_run  # the torque-driven arm has no motors
+            assert float(row[f"baseline_torque_plant_e{i}_ours"]) == metrics.rmse_per_coordinate(torque_run)[i - 1]
 
 
 @pytest.mark.slow

@@ -31,6 +31,8 @@ PAPER_TABLE2 = {
     "g3": {"current": (5.7, 1.6, 2.2), "voltage": (75.0, 50.0, 40.0)},
 }
 CONTROLLERS = ("proposed", "baseline")
+#: The baseline also runs on the torque-driven arm it was designed for: what ignoring the motors costs.
+TORQUE_PLANT_BASELINE = "baseline_torque"
 
 
 @dataclass
@@ -59,7 +61,11 @@ def scenarios_for(horizon: float | None = None, *, variant: str = "reproduction"
     out = []
     for case in cases:
         for controller in controllers:
-            s = paper_scenario(case, controller, variant=variant, start=start)
+            if controller == TORQUE_PLANT_BASELINE:
+                s = paper_scenario(case, "baseline", variant=variant, start=start).replace(
+                    **{"controller.baseline_plant": "torque", "name": f"paper-{case}-baseline-torque-plant"})
+            else:
+                s = paper_scenario(case, controller, variant=variant, start=start)
             if horizon is not None:
                 s = s.replace(**{"simulation.horizon": float(horizon)})
             out.append((case, controller, s))
@@ -73,10 +79,12 @@ def reproduce(out_dir: str | Path, *, horizon: float | None = None, variant: str
     out = Path(out_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     todo = scenarios_for(horizon, variant=variant, start=start)
+    todo += scenarios_for(horizon, variant=variant, start=start, controllers=(TORQUE_PLANT_BASELINE,))
     jobs = jobs or min(len(todo), os.cpu_count() or 1)
     records: list[RunRecord] = []
     say = progress or (lambda _msg: None)
-    say(f"running {len(todo)} simulations ({variant}, start {start}) on {jobs} process(es)…")
+    say(f"running {len(todo)} simulations ({variant}, start {start}) on {jobs} process(es); "
+        f"each line below is a finished run…")
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             for done, (case, controller, res) in enumerate(pool.map(_one, todo), start=1):
@@ -119,6 +127,9 @@ def table3_rows(records: list[RunRecord]) -> list[dict]:
         p, b = by.get((case, "proposed")), by.get((case, "baseline"))
         row["baseline_over_proposed_e1"] = None if not (p and b) else b["rmse"][0] / p["rmse"][0]
         row["baseline_over_proposed_e2"] = None if not (p and b) else b["rmse"][1] / p["rmse"][1]
+        bt = by.get((case, TORQUE_PLANT_BASELINE))
+        for i in range(2):
+            row[f"baseline_torque_plant_e{i + 1}_ours"] = None if bt is None else bt["rmse"][i]
         row["proposed_status"] = None if p is None else p["status"]
         row["baseline_status"] = None if b is None else b["status"]
         rows.append(row)
@@ -157,7 +168,7 @@ def write_outputs(out: Path, records: list[RunRecord]) -> None:
 
     _write_csv(out / "table3.csv", table3_rows(records))
     _write_csv(out / "table2.csv", table2_rows(records))
-    (out / "summary.json").write_text(json.dumps([r.summary() for r in records], indent=2))
+    (out / "summary.json").write_text(json.dumps([r.summary() for r in records if r.controller in CONTROLLERS], indent=2))
     by = {(r.case, r.controller): r.results for r in records}
     for k, case in enumerate(PAPER_CASES):
         prop = by.get((case, "proposed"))
@@ -181,6 +192,11 @@ def format_table3(records: list[RunRecord]) -> str:
                 ours = row[f"{ctrl}_e{i}_ours"]
                 cells.append(f"{'—' if ours is None else f'{ours:.4f}':>9s} (paper {row[f'{ctrl}_e{i}_paper']:.4f})")
         lines.append(f"{row['case']:5s} {cells[0]:>22s} {cells[1]:>22s} {cells[2]:>22s} {cells[3]:>22s}")
+    torque = [row for row in table3_rows(records) if row["baseline_torque_plant_e1_ours"] is not None]
+    if torque:
+        lines.append("baseline on the torque-driven arm it was designed for (no motors): " + "; ".join(
+            f"{row['case']} ({row['baseline_torque_plant_e1_ours']:.4f}, {row['baseline_torque_plant_e2_ours']:.4f})"
+            for row in torque))
     return "\n".join(lines)
 
 
