@@ -26,6 +26,7 @@ from .exceptions import (
     FrameNotFoundError,
     MalformedUrdfError,
     ParameterError,
+    SingularConfigurationError,
     StateSizeError,
     UnsupportedRobotError,
 )
@@ -38,7 +39,11 @@ __all__ = [
     "InertialPerturbation",
     "ModelTerms",
     "RobotModel",
+    "SINGULAR_TOLERANCE",
 ]
+
+#: Smallest singular value of J below which a configuration counts as singular [m/rad or rad/rad].
+SINGULAR_TOLERANCE = 1e-3
 
 #: Gravity in the plane of motion of a planar arm whose joints turn about z: a vertical arm [m/s²].
 GRAVITY_IN_PLANE = (0.0, -9.81, 0.0)
@@ -192,7 +197,8 @@ class RobotModel:
             raise UnsupportedRobotError(
                 f"The {self.task.value} task has m = {self.m} coordinates and the arm n = {self.n} "
                 f"joints: there is no redundancy to use for a subtask. Choose a task with fewer "
-                f"coordinates, or pass allow_no_redundancy=True to run it anyway."
+                f"coordinates, or pass allow_no_redundancy=True (in a scenario file: robot.allow_no_redundancy = true) "
+                f"to run it anyway."
             )
         self.data = self.model.createData()
         self._rows = self.task.rows
@@ -331,29 +337,29 @@ class RobotModel:
         anc = self._strict_ancestor  # anc[k, j]: joint k moves joint j's frame
         sup = self._in_support  # (n,) joint moves the tip
         # first derivatives, D[j, k] = ∂(·)_j / ∂q_k
-        Da = anc.T[:, :, None] * rev[None, :, None] * np.cross(a[None, :, :], a[:, None, :])
+        Da = anc.T[:, :, None] * rev[None, :, None] * _cross(a[None, :, :], a[:, None, :])
         Do = anc.T[:, :, None] * np.where(
-            rev[None, :, None], np.cross(a[None, :, :], o[:, None, :] - o[None, :, :]), a[None, :, :])
-        Dp = sup[:, None] * np.where(rev[:, None], np.cross(a, p - o), a)  # (n, 3): J_v columns
+            rev[None, :, None], _cross(a[None, :, :], o[:, None, :] - o[None, :, :]), a[None, :, :])
+        Dp = sup[:, None] * np.where(rev[:, None], _cross(a, p - o), a)  # (n, 3): J_v columns
         # time rates of the geometric quantities
         ad = np.einsum("jkx,k->jx", Da, v)
         od = np.einsum("jkx,k->jx", Do, v)
         pd = Dp.T @ v
         Dad = anc.T[:, :, None] * rev[None, :, None] * (
-            np.cross(ad[None, :, :], a[:, None, :]) + np.cross(a[None, :, :], ad[:, None, :]))
+            _cross(ad[None, :, :], a[:, None, :]) + _cross(a[None, :, :], ad[:, None, :]))
         Dod = anc.T[:, :, None] * np.where(
             rev[None, :, None],
-            np.cross(ad[None, :, :], o[:, None, :] - o[None, :, :]) + np.cross(a[None, :, :], od[:, None, :] - od[None, :, :]),
+            _cross(ad[None, :, :], o[:, None, :] - o[None, :, :]) + _cross(a[None, :, :], od[:, None, :] - od[None, :, :]),
             ad[None, :, :])
-        Dpd = sup[:, None] * np.where(rev[:, None], np.cross(ad, p - o) + np.cross(a, pd - od), ad)
+        Dpd = sup[:, None] * np.where(rev[:, None], _cross(ad, p - o) + _cross(a, pd - od), ad)
         r_j = p - o
         rel = Dp[None, :, :] - Do  # ∂(p − o_j)/∂q_k, (j, k, 3)
         reld = Dpd[None, :, :] - Dod
-        Hv = np.where(rev[:, None, None], np.cross(Da, r_j[:, None, :]) + np.cross(a[:, None, :], rel), Da)
+        Hv = np.where(rev[:, None, None], _cross(Da, r_j[:, None, :]) + _cross(a[:, None, :], rel), Da)
         Hvd = np.where(
             rev[:, None, None],
-            np.cross(Dad, r_j[:, None, :]) + np.cross(Da, (pd - od)[:, None, :])
-            + np.cross(ad[:, None, :], rel) + np.cross(a[:, None, :], reld),
+            _cross(Dad, r_j[:, None, :]) + _cross(Da, (pd - od)[:, None, :])
+            + _cross(ad[:, None, :], rel) + _cross(a[:, None, :], reld),
             Dad)
         Hw = np.where(rev[:, None, None], Da, 0.0)
         Hwd = np.where(rev[:, None, None], Dad, 0.0)
@@ -386,27 +392,59 @@ class RobotModel:
         return float(pin.computePotentialEnergy(self.model, self.data, q))
 
     def inverse_kinematics(
-        self, z_target: np.ndarray, q0: np.ndarray, *, tol: float = 1e-12, max_iter: int = 200
+        self, z_target: np.ndarray, q0: np.ndarray, *, rotation: np.ndarray | None = None,
+        tol: float = 1e-12, max_iter: int = 200,
     ) -> np.ndarray:
         """A joint configuration near ``q0`` whose tip is at ``z_target`` (damped least squares,
-        minimum-norm steps so the result stays close to ``q0``)."""
+        minimum-norm steps so the result stays close to ``q0``); with ``rotation`` (3×3, world)
+        the tip also takes that orientation (the 6-D frame Jacobian, the error
+        ``[p* − p, log(R* Rᵀ)]``)."""
         q = np.array(q0, dtype=float)
+        target = np.asarray(z_target, dtype=float)
         for _ in range(max_iter):
-            err = np.asarray(z_target, dtype=float) - self.task_position(q)
+            if rotation is None:
+                err = target - self.task_position(q)
+                J = self.jacobian(q)[: err.size]
+            else:
+                tip = self.tip_placement(q)
+                err = np.concatenate([target[:3] - tip.translation, pin.log3(np.asarray(rotation) @ tip.rotation.T)])
+                J = pin.computeFrameJacobian(self.model, self.data, q, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
             if np.linalg.norm(err) < tol:
                 return q
-            J = self.jacobian(q)[: err.size]
             q = q + J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(err.size), err)
         raise ParameterError(
-            f"Inverse kinematics did not reach z = {np.asarray(z_target)} from q0 = {q0} "
-            f"(residual {np.linalg.norm(err):.3g} m): the point may be out of reach."
+            f"Inverse kinematics did not reach z = {target}{'' if rotation is None else ' with the given orientation'} "
+            f"from q0 = {q0} (residual {np.linalg.norm(err):.3g}): the point may be out of reach."
         )
+
+    def check_regular(self, q: np.ndarray, *, tolerance: float = SINGULAR_TOLERANCE, hint: str = "") -> None:
+        """Raise :class:`SingularConfigurationError` if the task Jacobian at ``q`` is singular:
+        its smallest singular value below ``tolerance`` (then ``det(J Jᵀ)`` ≈ 0 and J⁺, eq. 4,
+        does not exist). ``hint`` says what to change."""
+        J = self.jacobian(q)
+        sigma = np.linalg.svd(J, compute_uv=False)
+        if sigma[-1] < tolerance:
+            det = float(np.linalg.det(J @ J.T))
+            raise SingularConfigurationError(
+                f"The {self.task.value} task Jacobian of {self.source} is singular at q = "
+                f"{np.array2string(np.asarray(q), precision=4)} rad: det(J Jᵀ) = {det:.3g}, smallest singular "
+                f"value {sigma[-1]:.3g} < {tolerance:g}, so J⁺ (eq. 4) does not exist there. "
+                + (hint or "Start from a configuration away from the singularity (bend the arm, e.g. the elbow).")
+            )
 
     def __repr__(self) -> str:
         return (
             f"RobotModel({self.source!r}, tip_frame={self.tip_frame!r}, task={self.task.value}, "
             f"n={self.n}, m={self.m}, gravity={self.gravity})"
         )
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` along the last axis, with broadcasting; np.cross costs ~10× more on the small
+    arrays of :meth:`RobotModel.jacobian_derivatives` (axis bookkeeping, not arithmetic)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _gravity_acts(model: pin.Model) -> bool:

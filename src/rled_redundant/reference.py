@@ -1,4 +1,9 @@
-"""Desired task-space trajectories z_d(t) with exact first and second derivatives."""
+"""Desired task-space trajectories z_d(t) with exact first and second derivatives.
+
+Positions: :class:`SinusoidReference` (eq. 46), :class:`CircleReference` (a circle or
+ellipse in any plane). Full pose: :class:`PoseReference`, a position reference and an
+orientation that is fixed or turns about a fixed axis.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +14,9 @@ from typing import Protocol, Sequence
 import numpy as np
 
 from .exceptions import ParameterError
+from .rotations import exp_so3
 
-__all__ = ["Reference", "SinusoidReference", "CircleReference", "PAPER_REFERENCE"]
+__all__ = ["Reference", "SinusoidReference", "CircleReference", "PoseReference", "PAPER_REFERENCE"]
 
 
 class Reference(Protocol):
@@ -143,3 +149,83 @@ class CircleReference:
                 "frequency": self.frequency, "normal": self.normal.tolist(),
                 "axis": None if self.axis is None else list(map(float, self.axis)),
                 "radius2": self.radius2, "phase": self.phase}
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class PoseReference:
+    """A desired pose of the tip: a 3-D position reference and an orientation (m = 6).
+
+    The orientation turns about a world-fixed unit axis ``a``:
+    ``R_d(t) = exp(θ(t) a) R_0`` with ``θ(t) = θ̇₀ t + A sin(2π f t)``, so that
+    ``ω_d = θ̇(t) a`` and ``ω̇_d = θ̈(t) a`` exactly (the axis does not move). With
+    ``rate = amplitude = 0`` the orientation is fixed at ``R_0``.
+
+    ``sample(t)`` returns ``z_d = [p_d, θ a]``, ``ż_d = [ṗ_d, ω_d]`` and
+    ``z̈_d = [p̈_d, ω̇_d]``. The orientation coordinates are the rotation vector of R_d
+    *relative to R_0* (``R_d = exp(θ a) R_0``), so that with the axis fixed they are smooth
+    and their rates are exactly the world-frame angular velocity [rad/s] and acceleration
+    [rad/s²] that the angular rows of the task Jacobian produce. (World-frame rotation
+    vectors ``log R_d`` would sit at the ambiguity θ = π for any hand pointing straight
+    down.) The controller measures the tip in the same coordinates, ``log(R R_0ᵀ)``; its
+    orientation error ``log(R_d Rᵀ)`` does not depend on them.
+
+    Attributes:
+        position: a 3-D position reference (e.g. :class:`CircleReference`) [m].
+        rotation: R_0, the orientation at θ = 0 (3×3, world frame).
+        axis: a, the world axis the orientation turns about (normalised here).
+        rate: θ̇₀, constant turning rate [rad/s].
+        amplitude: A, amplitude of an oscillation about the axis [rad].
+        frequency: f, its frequency [Hz].
+    """
+
+    position: Reference
+    rotation: np.ndarray = None
+    axis: np.ndarray = (0.0, 0.0, 1.0)
+    rate: float = 0.0
+    amplitude: float = 0.0
+    frequency: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.position.dimension != 3:
+            raise ParameterError(
+                f"PoseReference.position must be a 3-D position reference, got dimension {self.position.dimension}.")
+        R0 = np.eye(3) if self.rotation is None else np.array(self.rotation, dtype=float)
+        if R0.shape != (3, 3) or not np.allclose(R0 @ R0.T, np.eye(3), atol=1e-9) or np.linalg.det(R0) < 0:
+            raise ParameterError("PoseReference.rotation must be a 3×3 rotation matrix (orthonormal, det = +1).")
+        a = np.asarray(self.axis, dtype=float)
+        if a.shape != (3,) or not np.linalg.norm(a) > 0:
+            raise ParameterError("PoseReference.axis must be a non-zero 3-vector.")
+        if not all(math.isfinite(float(x)) for x in (self.rate, self.amplitude, self.frequency)) or self.frequency < 0:
+            raise ParameterError("PoseReference rate [rad/s], amplitude [rad] must be finite, frequency [Hz] >= 0.")
+        a = a / np.linalg.norm(a)
+        R0.setflags(write=False)
+        a.setflags(write=False)
+        object.__setattr__(self, "rotation", R0)
+        object.__setattr__(self, "axis", a)
+
+    @property
+    def dimension(self) -> int:
+        return 6
+
+    def _angle(self, t: float) -> tuple[float, float, float]:
+        om = 2.0 * math.pi * self.frequency
+        s, c = math.sin(om * t), math.cos(om * t)
+        A = self.amplitude
+        return self.rate * t + A * s, self.rate + A * om * c, -A * om * om * s
+
+    def orientation(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(R_d, ω_d, ω̇_d)`` at ``t`` [-, rad/s, rad/s²], world frame."""
+        theta, dtheta, ddtheta = self._angle(t)
+        a = self.axis
+        return exp_so3(theta * a) @ self.rotation, dtheta * a, ddtheta * a
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        p, dp, ddp = self.position.sample(t)
+        theta, dtheta, ddtheta = self._angle(t)
+        a = self.axis
+        return np.concatenate([p, theta * a]), np.concatenate([dp, dtheta * a]), np.concatenate([ddp, ddtheta * a])
+
+    def to_dict(self) -> dict:
+        return {"kind": "pose", "position": self.position.to_dict(), "rotation": self.rotation.tolist(),
+                "axis": self.axis.tolist(), "rate": float(self.rate), "amplitude": float(self.amplitude),
+                "frequency": float(self.frequency)}

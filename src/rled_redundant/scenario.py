@@ -36,9 +36,10 @@ from .motors import MotorParameters
 from .plant import Disturbance, Friction, FrictionKind, RLEDPlant
 from .rbf import GaussianForm, RBFNetwork
 from .redundancy import (
-    Case3Variant, JointLimitAvoidance, ManipulabilityGradient, NoSubtask, paper_case3,
+    CallableSubtask, Case3Variant, JointLimitAvoidance, ManipulabilityGradient, NoSubtask, paper_case3,
 )
-from .reference import CircleReference, SinusoidReference
+from .reference import CircleReference, PoseReference, SinusoidReference
+from .rotations import rpy_matrix
 from .results import Results
 from .simulator import SimulationOptions, simulate
 
@@ -46,7 +47,7 @@ __all__ = [
     "RobotSpec", "MotorSpec", "PlantSpec", "ReferenceSpec", "SubtaskSpec", "NetworkSpec",
     "ControllerSpec", "InitialSpec", "Scenario", "Setup", "StartKind", "ControllerKind",
     "load_scenario", "scenario_from_dict", "shipped_scenarios", "build", "run", "paper_scenario",
-    "PAPER_CASES",
+    "PAPER_CASES", "SweepSpec",
 ]
 
 
@@ -78,7 +79,8 @@ class RobotSpec:
     allow_no_redundancy: bool = False
 
     def model(self) -> RobotModel:
-        return RobotModel.from_urdf(self.urdf, self.tip_frame, TaskKind(self.task), gravity=self.gravity,
+        task = _enum(TaskKind, self.task, "robot.task")
+        return RobotModel.from_urdf(self.urdf, self.tip_frame, task, gravity=self.gravity,
                                     locked_joints=self.locked_joints, allow_no_redundancy=self.allow_no_redundancy)
 
     def from_urdf_kwargs(self) -> dict:
@@ -155,15 +157,23 @@ class PlantSpec:
                 raise ScenarioError(f"[plant.{label}]: {exc}") from None
         return RLEDPlant(model, motors,
                          friction=Friction(coulomb=self.coulomb_friction, viscous=self.viscous_friction,
-                                           kind=FrictionKind(self.friction_kind)),
+                                           kind=_enum(FrictionKind, self.friction_kind, "plant.friction_kind")),
                          torque_disturbance=dist(self.torque_disturbance, "torque_disturbance"),
                          voltage_disturbance=dist(self.voltage_disturbance, "voltage_disturbance"))
 
 
 @dataclass(frozen=True, kw_only=True)
 class ReferenceSpec:
-    """``kind = "sinusoid"`` (center, amplitude [m], frequency [rad/s], phase [rad]) or
-    ``kind = "circle"`` (center, radius [m], frequency [Hz], normal, radius2, phase)."""
+    """The position reference: ``kind = "sinusoid"`` (center, amplitude [m], frequency
+    [rad/s], phase [rad]) or ``kind = "circle"`` (center, radius [m], frequency [Hz],
+    normal, radius2 [m] for an ellipse, phase [rad]); ``relative_to_start`` adds the tip's
+    position at ``initial.q_guess`` to the centre.
+
+    For a pose task (``robot.task = "pose"``), the orientation (see :class:`PoseReference`):
+    ``orientation`` roll, pitch, yaw of R_d(0) [rad] (world frame; omitted: the tip's
+    orientation at ``initial.q_guess``), turning about ``rotation_axis`` (world) at
+    ``rotation_rate`` [rad/s] plus an oscillation of ``rotation_amplitude`` [rad] at
+    ``rotation_frequency`` [Hz]."""
 
     kind: str = "sinusoid"
     center: tuple[float, ...] = (0.45, 0.57)
@@ -174,30 +184,82 @@ class ReferenceSpec:
     radius2: float | None = None
     normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
     relative_to_start: bool = False
+    orientation: tuple[float, float, float] | None = None
+    rotation_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    rotation_rate: float = 0.0
+    rotation_amplitude: float = 0.0
+    rotation_frequency: float = 0.0
 
-    def build(self, start_position: np.ndarray | None = None):
+    def build(self, start_position: np.ndarray | None = None, *, start_rotation: np.ndarray | None = None,
+              task: TaskKind | str | None = None):
+        """The reference; for a pose ``task`` a :class:`PoseReference` whose R_d(0) defaults to
+        ``start_rotation``."""
+        task = None if task is None else _enum(TaskKind, task, "robot.task")
+        pose = task is TaskKind.POSE
+        if not pose and (self.orientation is not None or self.rotation_rate or self.rotation_amplitude):
+            raise ScenarioError("[reference] orientation and rotation_* describe an orientation: they apply to "
+                                "robot.task = 'pose' only; remove them or change the task.")
         center = np.asarray(self.center, dtype=float)
         if self.relative_to_start:
             if start_position is None:
                 raise ScenarioError("[reference] relative_to_start needs the start position of the tip.")
+            if center.shape != np.shape(start_position):
+                raise ScenarioError(f"[reference] center has {center.size} entries but the tip position has "
+                                    f"{np.size(start_position)}; give reference.center with {np.size(start_position)}.")
             center = center + start_position
-        if self.kind == "sinusoid":
-            return SinusoidReference(center=center, amplitude=self.amplitude, frequency=self.frequency, phase=self.phase)
-        if self.kind == "circle":
-            return CircleReference(center=center, radius=self.radius, frequency=float(self.frequency),
-                                   normal=self.normal, radius2=self.radius2, phase=float(np.ravel(self.phase)[0]))
-        raise ScenarioError(f"[reference] kind = '{self.kind}' is not known; use 'sinusoid' or 'circle'.")
+        try:
+            if self.kind == "sinusoid":
+                position = SinusoidReference(center=center, amplitude=self.amplitude, frequency=self.frequency,
+                                             phase=self.phase)
+            elif self.kind == "circle":
+                if center.size != 3:
+                    raise ScenarioError(f"[reference] a circle needs reference.center with 3 entries [m], got "
+                                        f"{center.size} ({center.tolist()}).")
+                if np.size(self.frequency) != 1:
+                    raise ScenarioError(f"[reference] a circle needs one reference.frequency [Hz], got "
+                                        f"{self.frequency!r} (the sinusoid's default if it was left out).")
+                position = CircleReference(center=center, radius=self.radius, frequency=float(self.frequency),
+                                           normal=self.normal, radius2=self.radius2,
+                                           phase=float(np.ravel(self.phase)[0]))
+            else:
+                raise ScenarioError(f"[reference] kind = '{self.kind}' is not known; use 'sinusoid' or 'circle'.")
+            if not pose:
+                reference = position
+            else:
+                R0 = (rpy_matrix(*self.orientation) if self.orientation is not None
+                      else np.eye(3) if start_rotation is None else np.asarray(start_rotation, dtype=float))
+                reference = PoseReference(position=position, rotation=R0, axis=self.rotation_axis,
+                                          rate=self.rotation_rate, amplitude=self.rotation_amplitude,
+                                          frequency=self.rotation_frequency)
+        except ScenarioError:
+            raise
+        except (ValueError, TypeError) as exc:  # ParameterError is a ValueError
+            raise ScenarioError(f"[reference]: {exc}") from None
+        if task is not None and reference.dimension != task.dimension:
+            raise ScenarioError(
+                f"[reference] gives {reference.dimension} coordinates but robot.task = '{task.value}' has "
+                f"m = {task.dimension}; give reference.center (and amplitude, frequency, phase) with "
+                f"{min(task.dimension, 3)} entries, or kind = 'circle' for a 3-D task.")
+        return reference
 
 
 @dataclass(frozen=True, kw_only=True)
 class SubtaskSpec:
     """``kind``: "none" (g1), "manipulability" (g2, eq. 48), "case3_text" / "case3_gradient"
-    (g3, eq. 49, the two readings), "joint_limits"; ``gain`` for the last ones."""
+    (g3, eq. 49, the two readings), "joint_limits"; ``gain`` for the last ones; "callable"
+    with ``function(model, q, q̇) -> (g, ġ)`` [rad/s, rad/s²] (Python API only: a TOML file
+    cannot hold a function)."""
 
     kind: str = "none"
     gain: float = 1.0
+    function: Callable | None = None
 
     def build(self):
+        if self.kind == "callable" or self.function is not None:
+            if self.kind != "callable" or not callable(self.function):
+                raise ScenarioError("[subtask] kind = 'callable' needs subtask.function, a Python callable "
+                                    "(model, q, q̇) -> (g, ġ), and a function needs kind = 'callable'.")
+            return CallableSubtask(self.function, label=getattr(self.function, "__name__", "callable"))
         kinds = {
             "none": lambda: NoSubtask(),
             "manipulability": lambda: ManipulabilityGradient(gain=self.gain),
@@ -206,7 +268,7 @@ class SubtaskSpec:
             "joint_limits": lambda: JointLimitAvoidance(gain=self.gain),
         }
         if self.kind not in kinds:
-            raise ScenarioError(f"[subtask] kind = '{self.kind}' is not known; use one of {sorted(kinds)}.")
+            raise ScenarioError(f"[subtask] kind = '{self.kind}' is not known; use one of {sorted([*kinds, 'callable'])}.")
         return kinds[self.kind]()
 
 
@@ -223,12 +285,12 @@ class NetworkSpec:
     form: str = "2sigma2"
     input_scale: Any = "raw"
 
-    def build(self, dim: int) -> RBFNetwork:
+    def build(self, dim: int, key: str = "controller.network") -> RBFNetwork:
         scale = 1.0 if self.input_scale == "raw" else np.asarray(self.input_scale, dtype=float)
         if not isinstance(scale, float) and scale.shape not in ((), (dim,)):
-            raise ScenarioError(f"[controller.network] input_scale needs {dim} factors, got {scale.shape}.")
+            raise ScenarioError(f"[{key}] input_scale needs {dim} factors, got {scale.shape}.")
         return RBFNetwork.diagonal(self.nodes, dim, low=self.low, high=self.high, width=self.width,
-                                   input_scale=scale, form=GaussianForm(self.form))
+                                   input_scale=scale, form=_enum(GaussianForm, self.form, f"{key}.form"))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -272,6 +334,52 @@ class InitialSpec:
 
 
 @dataclass(frozen=True, kw_only=True)
+class SweepSpec:
+    """What a Monte Carlo sweep (``rled-redundant sweep``, :mod:`rled_redundant.sweep`) draws:
+    the TRUE plant varies, the controller's known model and motors stay as the scenario says.
+    Each range is ``[low, high]`` (or one number: fixed), drawn uniformly and independently
+    per link or per joint: ``mass``, ``inertia`` factors on each link's mass and rotational
+    inertia (the payload link excepted) [-]; ``payload`` the payload mass [kg];
+    ``inductance``, ``resistance``, ``torque_constant``, ``back_emf_constant`` factors on each
+    true motor's constant [-]; ``torque_disturbance``, ``voltage_disturbance`` factors on T_d
+    and K_d [-]. ``controllers``: those run on every draw. The defaults are for the paper:
+    ±20 % links, a 0–2 kg payload, ±10 % motors, disturbances ×0.5–1.5."""
+
+    mass: tuple[float, float] = (0.8, 1.2)
+    inertia: tuple[float, float] = (0.8, 1.2)
+    payload: tuple[float, float] = (0.0, 2.0)
+    inductance: tuple[float, float] = (0.9, 1.1)
+    resistance: tuple[float, float] = (0.9, 1.1)
+    torque_constant: tuple[float, float] = (0.9, 1.1)
+    back_emf_constant: tuple[float, float] = (0.9, 1.1)
+    torque_disturbance: tuple[float, float] = (0.5, 1.5)
+    voltage_disturbance: tuple[float, float] = (0.5, 1.5)
+    controllers: tuple[str, ...] = ("proposed", "baseline")
+
+    RANGES = ("mass", "inertia", "payload", "inductance", "resistance", "torque_constant", "back_emf_constant",
+              "torque_disturbance", "voltage_disturbance")
+
+    def __post_init__(self) -> None:
+        for name in self.RANGES:
+            value = getattr(self, name)
+            pair = (value, value) if isinstance(value, (int, float)) else tuple(value)
+            if len(pair) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in pair):
+                raise ParameterError(f"sweep.{name} = {value!r}: give [low, high] (two numbers) or one number.")
+            low, high = float(pair[0]), float(pair[1])
+            positive = name not in ("payload", "torque_disturbance", "voltage_disturbance")
+            if low > high or (low <= 0.0 if positive else low < 0.0):
+                raise ParameterError(f"sweep.{name} = [{low}, {high}]: need low <= high and low "
+                                     f"{'> 0 (a factor)' if positive else '>= 0'}.")
+            object.__setattr__(self, name, (low, high))
+        kinds = [k.value for k in ControllerKind]
+        controllers = (self.controllers,) if isinstance(self.controllers, str) else tuple(self.controllers)
+        if not controllers or any(c not in kinds for c in controllers) or len(set(controllers)) != len(controllers):
+            raise ParameterError(f"sweep.controllers = {list(controllers)}: name each of {kinds} at most once, "
+                                 "and at least one.")
+        object.__setattr__(self, "controllers", controllers)
+
+
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     """One run, all of it. See the module docstring."""
 
@@ -286,6 +394,7 @@ class Scenario:
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     initial: InitialSpec = field(default_factory=InitialSpec)
     simulation: SimulationOptions = field(default_factory=SimulationOptions)
+    sweep: SweepSpec = field(default_factory=SweepSpec)
 
     def to_dict(self) -> dict:
         return _to_plain(self)
@@ -322,8 +431,9 @@ def build(scenario: Scenario) -> Setup:
     known_motors = scenario.motors.known_motors(true_motors)
     plant = scenario.plant.build(true_model, None if torque_plant else true_motors)
     q_guess = _initial_guess(scenario, true_model)
-    start_tip = true_model.task_position(q_guess)
-    reference = scenario.reference.build(start_tip)
+    start = true_model.tip_placement(q_guess)
+    reference = scenario.reference.build(start.translation[: min(true_model.m, 3)], start_rotation=start.rotation,
+                                         task=true_model.task)
     subtask = scenario.subtask.build()
     c = scenario.controller
     m, n = true_model.m, true_model.n
@@ -336,8 +446,9 @@ def build(scenario: Scenario) -> Setup:
                                              gamma_delta1=c.gamma_delta1, delta1_0=c.delta1_0, psi0=c.psi0)
             controller = ProposedController(
                 known_model, known_motors, reference, subtask, gains, current_gains, network,
-                c.current_network.build(4 * n), c.modifications,
-                feedforward=CurrentFeedforward(c.feedforward), filter_time_constant=c.filter_time_constant)
+                c.current_network.build(4 * n, "controller.current_network"), c.modifications,
+                feedforward=_enum(CurrentFeedforward, c.feedforward, "controller.feedforward"),
+                filter_time_constant=c.filter_time_constant)
         else:
             controller = TorqueLevelController(known_model, reference, subtask, gains, network, c.modifications,
                                                motor_model=None if torque_plant else known_motors)
@@ -370,17 +481,18 @@ def _initial_state(scenario, plant, controller, known, reference, subtask, alpha
     kind = _enum(StartKind, init.kind, "initial.kind")
     zd0 = reference.sample(0.0)[0]
     model = plant.model
+    rotation = reference.orientation(0.0)[0] if model.task is TaskKind.POSE else None
     position = zd0[:3] if model.task is TaskKind.POSE else zd0
-    q0 = model.inverse_kinematics(position, q_guess)
+    q0 = model.inverse_kinematics(position, q_guess, rotation=rotation)
     n = model.n
     zeros = np.zeros(n)
     if kind is StartKind.REST_OFFSET:
         direction = np.asarray(init.direction if init.direction is not None else -np.eye(len(position))[-1],
                                dtype=float)
         direction = direction / np.linalg.norm(direction)
-        q0 = model.inverse_kinematics(position + init.offset * direction, q0)
-        return plant.initial_state(q0, zeros, zeros if plant.electric else None)
-    if kind is StartKind.REST_ON_PATH:
+        q0 = model.inverse_kinematics(position + init.offset * direction, q0, rotation=rotation)
+    _check_start(model, q0)
+    if kind in (StartKind.REST_OFFSET, StartKind.REST_ON_PATH):
         return plant.initial_state(q0, zeros, zeros if plant.electric else None)
     v0 = zeros
     for _ in range(3):  # r(0) = 0: q̇ is the reference joint velocity (it depends on q̇ through ġ)
@@ -390,6 +502,14 @@ def _initial_state(scenario, plant, controller, known, reference, subtask, alpha
     probe = controller.evaluate(0.0, q0, v0, zeros, controller.initial_state(0.0, q0, v0, zeros), True)
     current0 = probe.signals.get("I_d", zeros)
     return plant.initial_state(q0, v0, current0)
+
+
+def _check_start(model: RobotModel, q0: np.ndarray) -> None:
+    """The controller needs J⁺ from the first instant: refuse a singular start by name."""
+    model.check_regular(q0, hint=(
+        "This is the initial configuration (inverse kinematics from initial.q_guess to the reference at t = 0): "
+        "change initial.q_guess (e.g. bend the elbow so the arm is neither stretched nor folded) or move the "
+        "reference (reference.center) so that its start is reached away from the singularity."))
 
 
 def _enum(cls, value, key):
@@ -412,6 +532,8 @@ def _to_plain(obj):
         return obj.tolist()
     if isinstance(obj, (np.floating, np.integer)):
         return obj.item()
+    if callable(obj):  # a Python-API subtask function: recorded by name
+        return f"<callable {getattr(obj, '__module__', '?')}.{getattr(obj, '__qualname__', repr(obj))}>"
     return obj
 
 
@@ -428,12 +550,18 @@ def _replace_dotted(obj, path, value):
 _SECTIONS = {
     "robot": RobotSpec, "motors": MotorSpec, "plant": PlantSpec, "known_model": InertialPerturbation,
     "reference": ReferenceSpec, "subtask": SubtaskSpec, "controller": ControllerSpec,
-    "initial": InitialSpec, "simulation": SimulationOptions,
+    "initial": InitialSpec, "simulation": SimulationOptions, "sweep": SweepSpec,
 }
 _NESTED = {("controller", "network"): NetworkSpec, ("controller", "current_network"): NetworkSpec,
            ("controller", "modifications"): Modifications}
 _UNITS = {"horizon": "s", "dt": "s", "inductance": "H", "resistance": "Ω", "torque_constant": "N·m/A",
-          "back_emf_constant": "V·s/rad", "offset": "m", "radius": "m"}
+          "back_emf_constant": "V·s/rad", "offset": "m", "radius": "m", "radius2": "m",
+          "frequency": "Hz for a circle, rad/s for a sinusoid", "amplitude": "m", "center": "m", "phase": "rad",
+          "gravity": "m/s²", "voltage_limit": "V", "current_limit": "A", "supply_voltage": "V",
+          "peak_current": "A", "electrical_time_constant": "s", "filter_time_constant": "s",
+          "rotation_rate": "rad/s", "rotation_amplitude": "rad", "rotation_frequency": "Hz",
+          "orientation": "rad", "q_guess": "rad", "coulomb_friction": "N·m", "viscous_friction": "N·m·s/rad",
+          "max_joint_velocity": "rad/s", "max_current": "A", "max_task_error": "m"}
 
 
 def _build_section(cls, data: dict, key: str):
@@ -452,8 +580,8 @@ def _build_section(cls, data: dict, key: str):
         elif isinstance(value, list):
             value = tuple(tuple(v) if isinstance(v, list) else v for v in value) if name not in (
                 "sine", "cosine", "frequencies") else value
-        if name in _UNITS and isinstance(value, str):
-            raise ScenarioError(f"{key}.{name} = '{value}': give a number in {_UNITS[name]} (no unit string).")
+        if name in _UNITS and (isinstance(value, str) or (isinstance(value, tuple) and any(isinstance(v, str) for v in value))):
+            raise ScenarioError(f"{key}.{name} = {value!r}: give a number in {_UNITS[name]} (no unit string).")
         kwargs[name] = value
     missing = [f.name for f in known.values()
                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING and f.name not in kwargs]
