@@ -160,6 +160,24 @@ def test_jdot_qdot_matches_finite_differences_of_j_qdot(kinematic_model, rng):
         assert np.allclose(terms.Jdot, Jdot_fd, atol=1e-7)
 
 
+def test_evaluate_reads_the_jacobians_the_coriolis_pass_leaves(kinematic_model, rng):
+    """evaluate() takes J and J̇ from the joint Jacobians computeCoriolisMatrix fills, instead
+    of a computeJointJacobiansTimeVariation pass: the same arithmetic, bit for bit."""
+    m = kinematic_model
+    data = m.model.createData()
+    for _ in range(5):
+        q, v = random_configuration(m, rng), rng.normal(size=m.n)
+        terms = m.evaluate(q, v)
+        pin.computeJointJacobiansTimeVariation(m.model, data, q, v)
+        pin.updateFramePlacement(m.model, data, m.tip_id)
+        J = pin.getFrameJacobian(m.model, data, m.tip_id, pin.LOCAL_WORLD_ALIGNED)[m.task.rows]
+        Jdot = pin.getFrameJacobianTimeVariation(m.model, data, m.tip_id, pin.LOCAL_WORLD_ALIGNED)[m.task.rows]
+        np.testing.assert_array_equal(terms.J, J)
+        np.testing.assert_array_equal(terms.Jdot, Jdot)
+        np.testing.assert_array_equal(terms.z, data.oMf[m.tip_id].translation[: min(m.m, 3)])
+        np.testing.assert_array_equal(terms.M, terms.M.T)
+
+
 def test_jacobian_derivatives_match_finite_differences(kinematic_model, rng):
     m = kinematic_model
     h = 1e-6

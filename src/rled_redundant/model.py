@@ -22,6 +22,8 @@ from typing import Mapping, Sequence
 import numpy as np
 import pinocchio as pin
 
+from ._numba import law
+from ._products import cross3
 from .exceptions import (
     FrameNotFoundError,
     MalformedUrdfError,
@@ -207,6 +209,7 @@ class RobotModel:
         self.identity = np.eye(self.n)
         self.identity.setflags(write=False)
         self._has_gravity = _gravity_acts(self.model)
+        self._crba_symmetric = _crba_is_symmetric(self.model)
         self.joint_names = [self.model.names[i] for i in range(1, self.model.njoints)]
         self.lower_limits = np.array(self.model.lowerPositionLimit, dtype=float)
         self.upper_limits = np.array(self.model.upperPositionLimit, dtype=float)
@@ -282,21 +285,37 @@ class RobotModel:
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, *, dynamics: bool = True) -> ModelTerms:
         """Task kinematics and (optionally) the terms of eq. 6 at ``(q, q̇)``, in one pass."""
-        model, data, tip = self.model, self.data, self.tip_id
         if dynamics:
-            M = pin.crba(model, data, q).copy()
-            M[self._lower] = M.T[self._lower]  # crba fills the upper triangle
-            C = pin.computeCoriolisMatrix(model, data, q, v).copy()
-            G = pin.computeGeneralizedGravity(model, data, q).copy() if self._has_gravity else np.zeros(self.n)
+            M, C, G, J, Jdot, placement = self.task_and_dynamics(q, v)
         else:
+            pin.computeJointJacobiansTimeVariation(self.model, self.data, q, v)
             M = C = G = None
-        pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        placement = pin.updateFramePlacement(model, data, tip)
-        rows = self._rows
-        J = pin.getFrameJacobian(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[rows]
-        Jdot = pin.getFrameJacobianTimeVariation(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[rows]
+            J, Jdot, placement = self._tip_jacobians()
         return ModelTerms(z=placement.translation[: self._zdim].copy(), rotation=placement.rotation.copy(), J=J, Jdot=Jdot,
                           M=M, C=C, G=G)
+
+    def task_and_dynamics(self, q: np.ndarray, v: np.ndarray) -> tuple:
+        """``(M, C, G, J, J̇, tip placement)`` at ``(q, q̇)``: :meth:`evaluate` without its
+        wrapper, for the simulation step. The arrays are new; read the tip position from the
+        placement (``placement.translation`` is a view into it: keep the placement alive)."""
+        model, data = self.model, self.data
+        M = pin.crba(model, data, q)
+        if not self._crba_symmetric:
+            M[self._lower] = M.T[self._lower]  # Pinocchio versions whose crba fills the upper triangle only
+        G = pin.computeGeneralizedGravity(model, data, q) if self._has_gravity else np.zeros(self.n)
+        # computeCoriolisMatrix also fills the joint Jacobians and their time variation, with the
+        # arithmetic of computeJointJacobiansTimeVariation (tests/test_model.py checks it bit for bit)
+        C = pin.computeCoriolisMatrix(model, data, q, v)
+        J, Jdot, placement = self._tip_jacobians()
+        return M, C, G, J, Jdot, placement
+
+    def _tip_jacobians(self):
+        """J, J̇ of the task and the tip placement, from the joint Jacobians already in ``data``."""
+        model, data, tip, rows = self.model, self.data, self.tip_id, self._rows
+        placement = pin.updateFramePlacement(model, data, tip)
+        J = pin.getFrameJacobian(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[rows]
+        Jdot = pin.getFrameJacobianTimeVariation(model, data, tip, pin.LOCAL_WORLD_ALIGNED)[rows]
+        return J, Jdot, placement
 
     def task_position(self, q: np.ndarray) -> np.ndarray:
         """Task coordinates z(q) of eq. 1 (position part for POSE)."""
@@ -318,7 +337,8 @@ class RobotModel:
         """``(J, H, Ḣ)`` with ``H[:, :, k] = ∂J/∂q_k`` and ``Ḣ = dH/dt`` along ``q̇``.
 
         Closed form for a chain of revolute and prismatic joints, from the world joint
-        axes ``a_j`` and origins ``o_j`` Pinocchio computes: a point ``x`` carried by the
+        Jacobians Pinocchio computes (see :func:`chain_jacobian_derivatives`): with joint
+        axes ``a_j`` through points ``o_j``, a point ``x`` carried by the
         bodies after a revolute joint ``k`` moves as ``∂x/∂q_k = a_k × (x − o_k)``, a
         direction as ``a_k × x`` (a prismatic joint: ``a_k`` and 0). Differentiating the
         Jacobian columns ``a_j × (p − o_j)`` (``a_j``) once more with these rules gives H;
@@ -327,52 +347,14 @@ class RobotModel:
         """
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacement(model, data, self.tip_id)
-        n = self.n
-        p = data.oMf[self.tip_id].translation.copy()
-        Jw = data.J  # world-frame joint Jacobians: angular rows give revolute axes
-        rev = self._revolute
-        a = np.where(rev[:, None], Jw[3:6].T, Jw[0:3].T)  # (n, 3) world axes
-        o = np.array([data.oMi[j].translation for j in self._col_joints])  # (n, 3)
-        anc = self._strict_ancestor  # anc[k, j]: joint k moves joint j's frame
-        sup = self._in_support  # (n,) joint moves the tip
-        # first derivatives, D[j, k] = ∂(·)_j / ∂q_k
-        Da = anc.T[:, :, None] * rev[None, :, None] * _cross(a[None, :, :], a[:, None, :])
-        Do = anc.T[:, :, None] * np.where(
-            rev[None, :, None], _cross(a[None, :, :], o[:, None, :] - o[None, :, :]), a[None, :, :])
-        Dp = sup[:, None] * np.where(rev[:, None], _cross(a, p - o), a)  # (n, 3): J_v columns
-        # time rates of the geometric quantities
-        ad = np.einsum("jkx,k->jx", Da, v)
-        od = np.einsum("jkx,k->jx", Do, v)
-        pd = Dp.T @ v
-        Dad = anc.T[:, :, None] * rev[None, :, None] * (
-            _cross(ad[None, :, :], a[:, None, :]) + _cross(a[None, :, :], ad[:, None, :]))
-        Dod = anc.T[:, :, None] * np.where(
-            rev[None, :, None],
-            _cross(ad[None, :, :], o[:, None, :] - o[None, :, :]) + _cross(a[None, :, :], od[:, None, :] - od[None, :, :]),
-            ad[None, :, :])
-        Dpd = sup[:, None] * np.where(rev[:, None], _cross(ad, p - o) + _cross(a, pd - od), ad)
-        r_j = p - o
-        rel = Dp[None, :, :] - Do  # ∂(p − o_j)/∂q_k, (j, k, 3)
-        reld = Dpd[None, :, :] - Dod
-        Hv = np.where(rev[:, None, None], _cross(Da, r_j[:, None, :]) + _cross(a[:, None, :], rel), Da)
-        Hvd = np.where(
-            rev[:, None, None],
-            _cross(Dad, r_j[:, None, :]) + _cross(Da, (pd - od)[:, None, :])
-            + _cross(ad[:, None, :], rel) + _cross(a[:, None, :], reld),
-            Dad)
-        Hw = np.where(rev[:, None, None], Da, 0.0)
-        Hwd = np.where(rev[:, None, None], Dad, 0.0)
-        mask = sup[:, None, None]  # columns of joints that do not move the tip are zero
-        H6 = np.concatenate([Hv * mask, Hw * mask], axis=2).transpose(2, 0, 1)  # (6, j, k)
-        H6d = np.concatenate([Hvd * mask, Hwd * mask], axis=2).transpose(2, 0, 1)
-        J6 = np.concatenate([Dp.T, (sup * rev)[None, :] * a.T], axis=0)
-        rows = self._rows
-        return J6[rows].copy(), H6[rows].copy(), H6d[rows].copy()
+        placement = pin.updateFramePlacement(model, data, self.tip_id)
+        return chain_jacobian_derivatives(data.J, placement.translation, np.asarray(v, dtype=float), self._revolute,
+                                          self._strict_ancestor, self._in_support, self._rows.stop)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        M = pin.crba(self.model, self.data, q).copy()
-        M[self._lower] = M.T[self._lower]
+        M = pin.crba(self.model, self.data, q)  # a new array
+        if not self._crba_symmetric:
+            M[self._lower] = M.T[self._lower]
         return M
 
     def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -439,12 +421,95 @@ class RobotModel:
         )
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` along the last axis, with broadcasting; np.cross costs ~10× more on the small
-    arrays of :meth:`RobotModel.jacobian_derivatives` (axis bookkeeping, not arithmetic)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+@law
+def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, revolute: np.ndarray,
+                               ancestor: np.ndarray, in_support: np.ndarray, rows: int):
+    """``(J, H, Ḣ)`` of :meth:`RobotModel.jacobian_derivatives`, first ``rows`` rows of the
+    6-D LOCAL_WORLD_ALIGNED versions, from the world joint Jacobians ``Jw`` (6×n, Pinocchio's
+    ``data.J``) and the tip position ``p``.
+
+    A revolute joint's column of ``Jw`` is ``(o × a, a)`` for its world axis ``a`` through
+    any point ``o`` of the axis; we take ``o = a × (o × a)``, the point nearest the world
+    origin (J and its derivatives do not depend on the choice). A prismatic joint's column
+    is ``(a, 0)``. ``D[j, k] = ∂(·)_j/∂q_k``; ``ancestor[k, j]``: joint k moves joint j's
+    frame; ``in_support[j]``: joint j moves the tip.
+    """
+    n = v.size
+    a = np.empty((n, 3))
+    o = np.zeros((n, 3))
+    for j in range(n):
+        if revolute[j]:
+            a[j] = Jw[3:6, j]
+            o[j] = cross3(a[j], Jw[0:3, j])
+        else:
+            a[j] = Jw[0:3, j]
+    # first derivatives of the axes, axis points and tip: ∂a_j/∂q_k = a_k × a_j, ∂x/∂q_k = a_k × (x − o_k)
+    Da = np.zeros((n, n, 3))
+    Do = np.zeros((n, n, 3))
+    Dp = np.zeros((n, 3))  # J_v columns
+    for k in range(n):
+        if in_support[k]:
+            Dp[k] = cross3(a[k], p - o[k]) if revolute[k] else a[k]
+        for j in range(n):
+            if ancestor[k, j]:
+                if revolute[k]:
+                    Da[j, k] = cross3(a[k], a[j])
+                    Do[j, k] = cross3(a[k], o[j] - o[k])
+                else:
+                    Do[j, k] = a[k]
+    # their time rates along q̇
+    ad = np.zeros((n, 3))
+    od = np.zeros((n, 3))
+    pd = np.zeros(3)
+    for k in range(n):
+        pd += Dp[k] * v[k]
+        for j in range(n):
+            ad[j] += Da[j, k] * v[k]
+            od[j] += Do[j, k] * v[k]
+    Dad = np.zeros((n, n, 3))
+    Dod = np.zeros((n, n, 3))
+    Dpd = np.zeros((n, 3))
+    for k in range(n):
+        if in_support[k]:
+            Dpd[k] = cross3(ad[k], p - o[k]) + cross3(a[k], pd - od[k]) if revolute[k] else ad[k]
+        for j in range(n):
+            if ancestor[k, j]:
+                if revolute[k]:
+                    Dad[j, k] = cross3(ad[k], a[j]) + cross3(a[k], ad[j])
+                    Dod[j, k] = cross3(ad[k], o[j] - o[k]) + cross3(a[k], od[j] - od[k])
+                else:
+                    Dod[j, k] = ad[k]
+    # H[:, j, k] = ∂(column j of J)/∂q_k, columns a_j × (p − o_j) and a_j (revolute), a_j and 0 (prismatic)
+    H = np.zeros((6, n, n))
+    Hd = np.zeros((6, n, n))
+    J = np.zeros((6, n))
+    for j in range(n):
+        if not in_support[j]:
+            continue  # the column of a joint that does not move the tip is zero
+        J[0:3, j] = Dp[j]
+        if revolute[j]:
+            J[3:6, j] = a[j]
+        r = p - o[j]
+        rd = pd - od[j]
+        for k in range(n):
+            if revolute[j]:
+                rel = Dp[k] - Do[j, k]  # ∂(p − o_j)/∂q_k
+                reld = Dpd[k] - Dod[j, k]
+                H[0:3, j, k] = cross3(Da[j, k], r) + cross3(a[j], rel)
+                Hd[0:3, j, k] = cross3(Dad[j, k], r) + cross3(Da[j, k], rd) + cross3(ad[j], rel) + cross3(a[j], reld)
+                H[3:6, j, k] = Da[j, k]
+                Hd[3:6, j, k] = Dad[j, k]
+            else:
+                H[0:3, j, k] = Da[j, k]
+                Hd[0:3, j, k] = Dad[j, k]
+    return J[:rows].copy(), H[:rows].copy(), Hd[:rows].copy()
+
+
+def _crba_is_symmetric(model: pin.Model) -> bool:
+    """Whether Pinocchio's crba returns all of M (recent versions) or its upper triangle."""
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq)) if model.nq else np.zeros(0)
+    M = pin.crba(model, model.createData(), q)
+    return bool(np.array_equal(M, M.T))
 
 
 def _gravity_acts(model: pin.Model) -> bool:

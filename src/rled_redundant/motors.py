@@ -17,9 +17,10 @@ from typing import Sequence
 
 import numpy as np
 
+from ._numba import law
 from .exceptions import ParameterError, StateSizeError
 
-__all__ = ["MotorParameters", "current_rate", "steady_state_voltage", "apply_voltage_limit"]
+__all__ = ["MotorParameters", "current_rate", "steady_state_voltage", "apply_voltage_limit", "armature_current_rate"]
 
 
 def _vector(value: float | Sequence[float], n: int, label: str) -> np.ndarray:
@@ -175,7 +176,19 @@ def current_rate(
     voltage_disturbance: np.ndarray | float = 0.0,
 ) -> np.ndarray:
     """İ from eq. 9: ``L İ = U − R I − k_v q̇ − K_d``."""
-    return (voltage - p.resistance * current - p.back_emf_constant * joint_velocity - voltage_disturbance) / p.inductance
+    def vector(x):
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (p.n,)))
+
+    return armature_current_rate(vector(voltage), vector(current), vector(joint_velocity), vector(voltage_disturbance),
+                                 p.inductance, p.resistance, p.back_emf_constant)
+
+
+@law
+def armature_current_rate(voltage: np.ndarray, current: np.ndarray, joint_velocity: np.ndarray,
+                          voltage_disturbance: np.ndarray, inductance: np.ndarray, resistance: np.ndarray,
+                          back_emf_constant: np.ndarray) -> np.ndarray:
+    """Eq. 9 solved for İ: ``İ = (U − R I − k_v q̇ − K_d) / L`` (diagonal L, R, k_v as vectors)."""
+    return (voltage - resistance * current - back_emf_constant * joint_velocity - voltage_disturbance) / inductance
 
 
 def steady_state_voltage(

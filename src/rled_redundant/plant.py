@@ -13,6 +13,10 @@ Friction (Assumption 1 only bounds it, ``‖F‖ ≤ b1 + b2‖q̇‖``): by def
 magnitude (for ‖q̇‖ ≫ v_s), opposing the motion, smooth through rest; optionally
 per joint, ``F_j = (b1/√n) tanh(q̇_j / v_s) + b2 q̇_j``, the Coulomb level shared out
 over the n joints. Either way ``q̇ᵀF ≥ 0`` and ``‖F‖ ≤ b1 + b2‖q̇‖`` with the same b1, b2.
+
+Friction, the disturbances and eq. 9 are compiled laws (:mod:`rled_redundant._numba`);
+:meth:`RLEDPlant.derivative` makes one call into compiled code and one to Pinocchio's
+articulated-body algorithm.
 """
 
 from __future__ import annotations
@@ -21,11 +25,15 @@ import enum
 from dataclasses import dataclass, field
 from typing import Sequence
 
+import math
+
 import numpy as np
 
+from ._numba import Pack, law, part
+from ._products import dot, mv
 from .exceptions import ParameterError, StateSizeError
 from .model import RobotModel
-from .motors import MotorParameters
+from .motors import MotorParameters, armature_current_rate
 
 __all__ = ["FrictionKind", "Friction", "Disturbance", "RLEDPlant", "PAPER_TORQUE_DISTURBANCE"]
 
@@ -65,11 +73,18 @@ class Friction:
         object.__setattr__(self, "kind", FrictionKind(self.kind))
 
     def __call__(self, v: np.ndarray) -> np.ndarray:
-        b1, b2, vs = self.coulomb, self.viscous, self.smoothing
-        if self.kind is FrictionKind.ALIGNED:
-            speed2 = float(v @ v)
-            return (b1 + b2 * np.sqrt(speed2)) * v / np.sqrt(speed2 + vs * vs)
-        return (b1 / np.sqrt(v.size)) * np.tanh(v / vs) + b2 * v
+        return friction_torque(np.asarray(v, dtype=float), float(self.coulomb), float(self.viscous),
+                               float(self.smoothing), self.kind is FrictionKind.ALIGNED)
+
+
+@law
+def friction_torque(v: np.ndarray, coulomb: float, viscous: float, smoothing: float, aligned: bool) -> np.ndarray:
+    """F(q̇) of eq. 6 for :class:`Friction` (``aligned``: ALIGNED, else PER_JOINT)."""
+    b1, b2, vs = coulomb, viscous, smoothing
+    if aligned:
+        speed2 = dot(v, v)
+        return (b1 + b2 * math.sqrt(speed2)) * v / math.sqrt(speed2 + vs * vs)
+    return (b1 / math.sqrt(v.size)) * np.tanh(v / vs) + b2 * v
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -108,8 +123,7 @@ class Disturbance:
         return self.sine.shape[0]
 
     def __call__(self, t: float) -> np.ndarray:
-        wt = self.frequencies * t
-        return self.sine @ np.sin(wt) + self.cosine @ np.cos(wt)
+        return sinusoidal_disturbance(float(t), self.frequencies, self.sine, self.cosine)
 
     def bound(self) -> float:
         """An upper bound of ‖d(t)‖ over all t (b3 of Assumption 2 for T_d)."""
@@ -125,6 +139,15 @@ class Disturbance:
         if not isinstance(other, Disturbance):
             return NotImplemented
         return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in ("frequencies", "sine", "cosine"))
+
+
+@law
+def sinusoidal_disturbance(t: float, frequencies: np.ndarray, sine: np.ndarray, cosine: np.ndarray) -> np.ndarray:
+    """``d(t) = S sin(ω t) + C cos(ω t)`` of :class:`Disturbance`."""
+    if frequencies.size == 0:
+        return np.zeros(sine.shape[0])
+    wt = frequencies * t
+    return mv(sine, np.sin(wt)) + mv(cosine, np.cos(wt))
 
 
 #: Eq. 47: T_d = [4 cos 2t, sin t + cos 2t, 2 sin t] [N·m].
@@ -168,6 +191,17 @@ class RLEDPlant:
                 raise StateSizeError(f"{label} has {d.n} rows but the arm has {n} joints.")
         self.n = n
         self.nx = 3 * n if motors is not None else 2 * n
+        m, none = motors, np.zeros(0)
+        td, kd = self.torque_disturbance, self.voltage_disturbance
+        self._pack = Pack(
+            none if m is None else m.inductance, none if m is None else m.resistance,
+            none if m is None else m.torque_constant, none if m is None else m.back_emf_constant,
+            none if m is None or m.voltage_limit is None else m.voltage_limit,
+            none if m is None or m.current_limit is None else m.current_limit,
+            td.frequencies, td.sine, td.cosine, kd.frequencies, kd.sine, kd.cosine,
+        )
+        self._friction = (float(friction.coulomb), float(friction.viscous), float(friction.smoothing),
+                          friction.kind is FrictionKind.ALIGNED)
 
     @property
     def electric(self) -> bool:
@@ -207,26 +241,16 @@ class RLEDPlant:
             return u
         return np.clip(u, -self.motors.voltage_limit, self.motors.voltage_limit)
 
-    def derivative(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """ẋ for input ``u`` (voltages with motors, torques without)."""
+    def derivative(self, t: float, x: np.ndarray, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """ẋ for input ``u`` (voltages with motors, torques without), written to ``out`` if given."""
         n = self.n
-        q, v = x[:n], x[n:2 * n]
-        if self.electric:
-            m = self.motors
-            current = x[2 * n:]
-            u = self.applied_voltage(u)
-            tau = m.torque_constant * current
-            di = (u - m.resistance * current - m.back_emf_constant * v - self.voltage_disturbance(t)) / m.inductance  # eq. 9
-            if m.current_limit is not None:
-                blocked = (np.abs(current) >= m.current_limit) & (np.sign(di) == np.sign(current))
-                di = np.where(blocked, 0.0, di)
-        else:
-            tau = u
-        net = tau - self.friction(v) - self.torque_disturbance(t)
-        a = self.model.forward_dynamics(q, v, net)  # eq. 6
-        if self.electric:
-            return np.concatenate([v, a, di])
-        return np.concatenate([v, a])
+        if out is None:
+            out = np.empty(self.nx)
+        b1, b2, vs, aligned = self._friction
+        net = plant_rate(float(t), x, u, self._pack.values, self._pack.bounds, n, self.electric, b1, b2, vs,
+                         aligned, out)
+        out[n:2 * n] = self.model.forward_dynamics(x[:n], x[n:2 * n], net)  # eq. 6
+        return out
 
     def limits_hit(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per motor: is the voltage limit clipping ``u``; is the current at its limit."""
@@ -237,3 +261,47 @@ class RLEDPlant:
         v_hit = np.zeros(n, bool) if m.voltage_limit is None else np.abs(u) > m.voltage_limit
         c_hit = np.zeros(n, bool) if m.current_limit is None else np.abs(x[2 * n:]) >= m.current_limit
         return v_hit, c_hit
+
+
+# the parts of RLEDPlant's pack, in its order
+_L, _R, _KM, _KV, _U_MAX, _I_MAX, _TD_W, _TD_S, _TD_C, _KD_W, _KD_S, _KD_C = range(12)
+
+
+@law
+def _disturbance_part(t, values, bounds, n, first):
+    """The disturbance whose frequencies, sine and cosine are parts ``first`` to ``first + 2``."""
+    w = part(values, bounds, first)
+    return sinusoidal_disturbance(t, w, part(values, bounds, first + 1).reshape((n, w.size)),
+                                  part(values, bounds, first + 2).reshape((n, w.size)))
+
+
+@law
+def plant_rate(t: float, x: np.ndarray, u: np.ndarray, values: np.ndarray, bounds: np.ndarray, n: int,
+               electric: bool, coulomb: float, viscous: float, smoothing: float, aligned: bool,
+               out: np.ndarray) -> np.ndarray:
+    """Everything of ẋ but the arm's acceleration: writes ``q̇`` and ``İ`` (eq. 9, with the
+    drive's voltage and current limits) into ``out`` and returns the net joint torque
+    ``τ − F(q̇) − T_d(t)`` of eq. 6 for the articulated-body algorithm."""
+    v = x[n:2 * n]
+    out[:n] = v
+    td = _disturbance_part(t, values, bounds, n, _TD_W)
+    if electric:
+        current = x[2 * n:]
+        u_max, i_max = part(values, bounds, _U_MAX), part(values, bounds, _I_MAX)
+        applied = u.copy()
+        for i in range(u_max.size):  # the supply clips the voltage
+            if applied[i] < -u_max[i]:
+                applied[i] = -u_max[i]
+            elif applied[i] > u_max[i]:
+                applied[i] = u_max[i]
+        kd = _disturbance_part(t, values, bounds, n, _KD_W)
+        tau = part(values, bounds, _KM) * current                                      # eq. 10
+        di = armature_current_rate(applied, current, v, kd, part(values, bounds, _L), part(values, bounds, _R),
+                                   part(values, bounds, _KV))                          # eq. 9
+        for i in range(i_max.size):  # the drive stops the current from growing past its limit
+            if abs(current[i]) >= i_max[i] and np.sign(di[i]) == np.sign(current[i]):
+                di[i] = 0.0
+        out[2 * n:] = di
+    else:
+        tau = u
+    return tau - friction_torque(v, coulomb, viscous, smoothing, aligned) - td

@@ -4,18 +4,21 @@
 a diagonal input scaling, ``o`` an input offset, ``c_j`` the centres and ``k`` = 2 (the
 usual Gaussian) or 1 (the paper's "variance d_j²" read literally). The weights Ŵ are
 not stored here: they are controller states (see :mod:`rled_redundant.adaptation`).
+The basis is a compiled law, :func:`gaussian_basis` (see :mod:`rled_redundant._numba`).
 """
 
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._numba import law
 from .exceptions import ParameterError
 
-__all__ = ["GaussianForm", "RBFNetwork"]
+__all__ = ["GaussianForm", "RBFNetwork", "gaussian_basis"]
 
 
 class GaussianForm(enum.Enum):
@@ -88,10 +91,27 @@ class RBFNetwork:
 
     def basis(self, y: np.ndarray) -> np.ndarray:
         """ξ(y), shape (N,)."""
-        diff = self.input_scale * (y - self.input_offset) - self.centers
-        return np.exp(-np.einsum("ij,ij->i", diff, diff) * self._inv_denominator)
+        return gaussian_basis(np.asarray(y, dtype=float), self.centers, self._inv_denominator,
+                              self.input_scale, self.input_offset)
 
     def to_dict(self) -> dict:
         return {"centers": self.centers.tolist(), "widths": self.widths.tolist(),
                 "input_scale": self.input_scale.tolist(), "input_offset": self.input_offset.tolist(),
                 "form": self.form.value}
+
+
+@law
+def gaussian_basis(y: np.ndarray, centers: np.ndarray, inv_denominator: np.ndarray,
+                   input_scale: np.ndarray, input_offset: np.ndarray) -> np.ndarray:
+    """``ξ_j(y) = exp(−‖S (y − o) − c_j‖² / (k σ_j²))`` (eqs. 19, 25, 31), with
+    ``inv_denominator = 1 / (k σ²)``; shape (N,)."""
+    nodes, dim = centers.shape
+    u = input_scale * (y - input_offset)
+    xi = np.empty(nodes)
+    for j in range(nodes):
+        square = 0.0
+        for i in range(dim):
+            diff = u[i] - centers[j, i]
+            square += diff * diff
+        xi[j] = math.exp(-square * inv_denominator[j])
+    return xi

@@ -14,6 +14,8 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from ._numba import law
+from ._products import cross3, dot, mm
 from .exceptions import ParameterError, SingularConfigurationError
 
 __all__ = [
@@ -30,29 +32,43 @@ __all__ = [
     "JointLimitAvoidance",
     "CallableSubtask",
     "manipulability",
+    "manipulability_gradient",
+    "gram_inverse_law",
+    "pseudo_inverse_rate_law",
+    "MANIPULABILITY_FLOOR",
 ]
 
 
 def gram_inverse(J: np.ndarray) -> np.ndarray:
     """``(J Jᵀ)⁻¹``; closed form for m ≤ 3 (a NumPy solve costs more than the arithmetic)."""
-    A = J @ J.T
+    J = np.ascontiguousarray(J, dtype=float)
+    try:
+        Ainv, regular = gram_inverse_law(J)
+    except np.linalg.LinAlgError:
+        regular = False
+    if not regular:
+        raise SingularConfigurationError(_singular_message(manipulability(J)))
+    return Ainv
+
+
+@law
+def gram_inverse_law(J: np.ndarray) -> tuple[np.ndarray, bool]:
+    """``((J Jᵀ)⁻¹, regular)``: closed forms for m ≤ 3, where ``regular`` is det(J Jᵀ) > 0;
+    an LU solve for m > 3, which raises ``numpy.linalg.LinAlgError`` if J Jᵀ is singular."""
+    A = mm(J, J.T)
     m = A.shape[0]
     if m == 2:
         a, b, d = A[0, 0], A[0, 1], A[1, 1]
         det = a * d - b * b
-        if not det > 0.0:
-            raise SingularConfigurationError(_singular_message(det))
-        return np.array([[d, -b], [-b, a]]) / det
+        inv = np.empty((2, 2))
+        inv[0, 0], inv[0, 1], inv[1, 0], inv[1, 1] = d / det, -b / det, -b / det, a / det
+        return inv, det > 0.0
     if m == 3:
-        adj = np.cross(A[[1, 2, 0]], A[[2, 0, 1]])  # rows: cofactors of a symmetric A
-        det = float(A[0] @ adj[0])
-        if not det > 0.0:
-            raise SingularConfigurationError(_singular_message(det))
-        return adj / det
-    try:
-        return np.linalg.inv(A)
-    except np.linalg.LinAlgError:
-        raise SingularConfigurationError(_singular_message(float(np.linalg.det(A)))) from None
+        adj = np.empty((3, 3))  # rows: cofactors of a symmetric A
+        adj[0], adj[1], adj[2] = cross3(A[1], A[2]), cross3(A[2], A[0]), cross3(A[0], A[1])
+        det = dot(A[0], adj[0])
+        return adj / det, det > 0.0
+    return np.ascontiguousarray(np.linalg.solve(A, np.eye(m))), True
 
 
 def _singular_message(det: float) -> str:
@@ -68,16 +84,23 @@ def pseudo_inverse(J: np.ndarray, gram_inv: np.ndarray | None = None) -> np.ndar
 
 def pseudo_inverse_rate(J: np.ndarray, Jdot: np.ndarray, Jpinv: np.ndarray,
                         gram_inv: np.ndarray | None = None) -> np.ndarray:
-    """d(J⁺)/dt in closed form: with ``A = J Jᵀ``,
-    ``d/dt[Jᵀ A⁻¹] = J̇ᵀ A⁻¹ − J⁺ (J̇ Jᵀ + J J̇ᵀ) A⁻¹``."""
+    """d(J⁺)/dt in closed form (:func:`pseudo_inverse_rate_law`)."""
     Ainv = gram_inverse(J) if gram_inv is None else gram_inv
-    JdJt = Jdot @ J.T
-    return (Jdot.T - Jpinv @ (JdJt + JdJt.T)) @ Ainv
+    c = np.ascontiguousarray
+    return pseudo_inverse_rate_law(c(J, dtype=float), c(Jdot, dtype=float), c(Jpinv, dtype=float), c(Ainv, dtype=float))
 
 
+@law
+def pseudo_inverse_rate_law(J: np.ndarray, Jdot: np.ndarray, Jpinv: np.ndarray, gram_inv: np.ndarray) -> np.ndarray:
+    """d(J⁺)/dt: with ``A = J Jᵀ``, ``d/dt[Jᵀ A⁻¹] = J̇ᵀ A⁻¹ − J⁺ (J̇ Jᵀ + J J̇ᵀ) A⁻¹``."""
+    JdJt = mm(Jdot, J.T)
+    return mm(Jdot.T - mm(Jpinv, JdJt + JdJt.T), gram_inv)
+
+
+@law
 def null_projector(J: np.ndarray, Jpinv: np.ndarray) -> np.ndarray:
     """``I_n − J⁺ J``: maps joint velocities into the null space of J (eqs. 12, 15)."""
-    return np.eye(J.shape[1]) - Jpinv @ J
+    return np.eye(J.shape[1]) - mm(Jpinv, J)
 
 
 def manipulability(J: np.ndarray) -> float:
@@ -122,28 +145,54 @@ class ManipulabilityGradient:
 
     def evaluate(self, model, q, v):
         J, H, Hd = model.jacobian_derivatives(q, v)
-        Jdot = np.einsum("ijk,k->ij", H, v)
-        A = J @ J.T
-        det = np.linalg.det(A)
-        if det <= 1e-14:
+        g, gdot, det = manipulability_gradient(J, H, Hd, np.asarray(v, dtype=float), float(self.gain))
+        if not det > MANIPULABILITY_FLOOR:
             raise SingularConfigurationError(
                 f"det(J Jᵀ) = {det:.3g} at q = {q}: the arm is at a singularity, the manipulability "
                 f"gradient is undefined there. Start from a configuration away from it."
             )
-        P = np.linalg.solve(A, J)
-        Adot = Jdot @ J.T
-        Adot = Adot + Adot.T
-        Pdot = np.linalg.solve(A, Jdot - Adot @ P)
-        det_dot = 2.0 * det * np.sum(P * Jdot)
-        PH = np.einsum("ij,ijk->k", P, H)
-        g = 2.0 * self.gain * det * PH
-        gdot = 2.0 * self.gain * (
-            det_dot * PH + det * (np.einsum("ij,ijk->k", Pdot, H) + np.einsum("ij,ijk->k", P, Hd))
-        )
         return g, gdot
 
     def to_dict(self) -> dict:
         return {"kind": "manipulability", "gain": self.gain}
+
+
+#: Below this det(J Jᵀ) the manipulability gradient counts as undefined (a singularity).
+MANIPULABILITY_FLOOR = 1e-14
+
+
+@law
+def manipulability_gradient(J: np.ndarray, H: np.ndarray, Hd: np.ndarray, v: np.ndarray,
+                            gain: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(g, ġ, det(J Jᵀ))`` of eq. 48 (see :class:`ManipulabilityGradient`) from J, H = ∂J/∂q
+    and Ḣ; g and ġ are zeros when det ≤ :data:`MANIPULABILITY_FLOOR`."""
+    m, n = J.shape
+    Jdot = np.zeros((m, n))  # J̇ = Σ_k H_k q̇_k
+    for i in range(m):
+        for j in range(n):
+            for k in range(n):
+                Jdot[i, j] += H[i, j, k] * v[k]
+    A = mm(J, J.T)
+    det = np.linalg.det(A)
+    if not det > MANIPULABILITY_FLOOR:
+        return np.zeros(n), np.zeros(n), det
+    P = np.linalg.solve(A, J)
+    Adot = mm(Jdot, J.T)
+    Adot = Adot + Adot.T
+    Pdot = np.linalg.solve(A, Jdot - mm(Adot, P))
+    det_dot = 2.0 * det * np.sum(P * Jdot)
+    PH = np.zeros(n)      # ⟨P, H_k⟩
+    PdotH = np.zeros(n)   # ⟨Ṗ, H_k⟩
+    PHdot = np.zeros(n)   # ⟨P, Ḣ_k⟩
+    for i in range(m):
+        for j in range(n):
+            for k in range(n):
+                PH[k] += P[i, j] * H[i, j, k]
+                PdotH[k] += Pdot[i, j] * H[i, j, k]
+                PHdot[k] += P[i, j] * Hd[i, j, k]
+    g = 2.0 * gain * det * PH
+    gdot = 2.0 * gain * (det_dot * PH + det * (PdotH + PHdot))
+    return g, gdot, det
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

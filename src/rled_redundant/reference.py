@@ -13,6 +13,7 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
+from ._numba import law
 from .exceptions import ParameterError
 from .rotations import exp_so3
 
@@ -35,6 +36,27 @@ def _as_vector(x: Sequence[float] | float, m: int | None = None) -> np.ndarray:
         arr = np.full(m, float(arr[0]))
     arr.setflags(write=False)
     return arr
+
+
+@law
+def sinusoid_sample(t: float, center: np.ndarray, amplitude: np.ndarray, frequency: np.ndarray,
+                    phase: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(z_d, ż_d, z̈_d)`` of :class:`SinusoidReference` at ``t``."""
+    arg = frequency * t + phase
+    c, s = np.cos(arg), np.sin(arg)
+    a, w = amplitude, frequency
+    return center + a * c, -a * w * s, -a * w * w * c
+
+
+@law
+def circle_sample(t: float, center: np.ndarray, u: np.ndarray, w: np.ndarray, radius: float, radius2: float,
+                  frequency: float, phase: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(z_d, ż_d, z̈_d)`` of :class:`CircleReference` at ``t``."""
+    om = 2.0 * math.pi * frequency
+    arg = om * t + phase
+    cu, sw = radius * u, radius2 * w
+    c, s = math.cos(arg), math.sin(arg)
+    return center + c * cu + s * sw, om * (-s * cu + c * sw), -om * om * (c * cu + s * sw)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -70,10 +92,7 @@ class SinusoidReference:
         return self.center.size
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        arg = self.frequency * t + self.phase
-        c, s = np.cos(arg), np.sin(arg)
-        a, w = self.amplitude, self.frequency
-        return self.center + a * c, -a * w * s, -a * w * w * c
+        return sinusoid_sample(float(t), self.center, self.amplitude, self.frequency, self.phase)
 
     def to_dict(self) -> dict:
         return {"kind": "sinusoid", **{k: getattr(self, k).tolist() for k in ("center", "amplitude", "frequency", "phase")}}
@@ -136,13 +155,9 @@ class CircleReference:
         return 3
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        om = 2.0 * math.pi * self.frequency
-        arg = om * t + self.phase
-        a = self.radius
         b = self.radius if self.radius2 is None else self.radius2
-        cu, sw = a * self._u, b * self._w
-        c, s = math.cos(arg), math.sin(arg)
-        return self.center + c * cu + s * sw, om * (-s * cu + c * sw), -om * om * (c * cu + s * sw)
+        return circle_sample(float(t), self.center, self._u, self._w, float(self.radius), float(b),
+                             float(self.frequency), float(self.phase))
 
     def to_dict(self) -> dict:
         return {"kind": "circle", "center": self.center.tolist(), "radius": self.radius,

@@ -4,18 +4,22 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
+from .._numba import Pack, law, part
+from .._products import dot, mv
 from ..adaptation import Modifications, bound_rate, bound_regressor, delta_rate, weight_rate
 from ..exceptions import ParameterError
-from ..model import RobotModel
-from ..rbf import RBFNetwork
-from .task_space import TaskTerms, eq29_generalized_force, network_input, network_input_dim, task_space_terms
+from ..model import RobotModel, TaskKind
+from ..rbf import RBFNetwork, gaussian_basis
+from .task_space import TaskTerms, eq29, network_input, network_input_dim, task_space_terms
 
-__all__ = ["StateLayout", "ControlOutput", "Controller", "TaskSpaceStage", "TaskSpaceGains"]
+__all__ = ["StateLayout", "ControlOutput", "Controller", "TaskSpaceStage", "TaskSpaceGains", "SignalRow",
+           "task_space_rates"]
 
 
 class StateLayout:
@@ -50,13 +54,38 @@ class StateLayout:
         return z
 
 
+class SignalRow(Mapping):
+    """The signals of one controller evaluation as one flat vector, read by name.
+
+    A compiled controller step writes its signals in the order of ``layout`` (a
+    :class:`StateLayout`) into ``values``; the simulator logs such a row with one copy.
+    Vectors are views into ``values``, scalars are floats.
+    """
+
+    __slots__ = ("values", "layout")
+
+    def __init__(self, values: np.ndarray, layout: StateLayout) -> None:
+        self.values = values
+        self.layout = layout
+
+    def __getitem__(self, name: str):
+        value = self.layout.view(self.values, name)
+        return float(value) if self.layout.shapes[name] == () else value
+
+    def __iter__(self):
+        return iter(self.layout.shapes)
+
+    def __len__(self) -> int:
+        return len(self.layout.shapes)
+
+
 @dataclass(slots=True)
 class ControlOutput:
     """One evaluation of a controller: its command, its state rate, and what to log."""
 
     command: np.ndarray
     state_rate: np.ndarray
-    signals: dict[str, np.ndarray | float] | None = None
+    signals: Mapping[str, np.ndarray | float] | None = None
 
 
 class Controller(Protocol):
@@ -153,18 +182,20 @@ class TaskSpaceStage:
                 f"The first network takes y = [z̈_d, ż_d, z_d, ė, q, q̇, g, ġ] of 4m + 4n = {expected} "
                 f"entries, but its centres have {network.input_dim}.")
 
+        net, mods = network, modifications
+        self.pose = known.task is TaskKind.POSE
+        self.bound_max = None if mods.bound_max is None else float(mods.bound_max)
+        g = self.gains
+        self.parts = (g.alpha, g.K1, g.phi0, net.centers, net._inv_denominator, net.input_scale, net.input_offset,
+                      (g.gamma_W, g.gamma_phi, g.gamma_delta, mods.sigma_weights, mods.sigma_bounds, mods.delta_floor))
+        self.pack = Pack(*self.parts)
+
     def evaluate(self, t, q, v, W, phi, delta):
         """Return ``(force, dW, dphi, ddelta, terms, xi, rho)`` — eqs. 29, 35, 37 and δ̇ = −γδ."""
-        g, mods = self.gains, self.modifications
-        terms: TaskTerms = task_space_terms(self.known, self.reference, self.subtask, g.alpha, t, q, v)
-        xi = self.network.basis(network_input(terms, q, v))
-        B = bound_regressor(v)
-        rho = float(B @ phi)                                                    # eq. 28, ρ̂ = Bᵀφ̂
-        force = eq29_generalized_force(terms, g.K1, W.T @ xi, rho, delta)       # eq. 29
-        dW = weight_rate(g.gamma_W, xi, terms.r, W, mods.sigma_weights)         # eq. 35
-        r_norm = math.sqrt(float(terms.r @ terms.r))
-        dphi = bound_rate(g.gamma_phi, B, r_norm, phi, g.phi0, mods.sigma_bounds, mods.bound_max)  # eq. 37
-        ddelta = delta_rate(g.gamma_delta, delta, mods.delta_floor)            # δ̇ = −γδ
+        terms: TaskTerms = task_space_terms(self.known, self.reference, self.subtask, self.gains.alpha, t, q, v)
+        force, dW, dphi, ddelta, xi, rho, _ = task_space_rates(
+            terms.X, terms.J, terms.e, terms.r, network_input(terms, q, v), v, np.ascontiguousarray(W),
+            np.ascontiguousarray(phi), float(delta), self.pack.values, self.pack.bounds, self.bound_max)
         return force, dW, dphi, ddelta, terms, xi, rho
 
     def to_dict(self) -> dict:
@@ -176,3 +207,39 @@ class TaskSpaceStage:
 def task_signals(terms: TaskTerms) -> dict:
     return {"z": terms.z, "z_d": terms.zd, "e": terms.e, "e_N": terms.eN, "r": terms.r,
             "g": terms.g}
+
+
+# the parts of TaskSpaceStage.pack (the first parts of ProposedController's), in their order
+_ALPHA, _K1, _PHI0, _CENTERS, _INV_DENOMINATOR, _INPUT_SCALE, _INPUT_OFFSET, _STAGE_GAINS = range(8)
+
+
+@law
+def network_parts(values, bounds, first):
+    """``(centres, 1/(kσ²), input scale, input offset)`` of an RBF network stored as parts
+    ``first`` to ``first + 3`` of a pack."""
+    inv_denominator = part(values, bounds, first + 1)
+    scale = part(values, bounds, first + 2)
+    centers = part(values, bounds, first).reshape((inv_denominator.size, scale.size))
+    return centers, inv_denominator, scale, part(values, bounds, first + 3)
+
+
+@law
+def task_space_rates(X, J, e, r, y, v, W, phi, delta, values, bounds, bound_max):
+    """Step 1 after the task-space terms: ``(force, Ŵ̇, φ̂̇, δ̇, ξ, ρ̂, Ŵᵀξ)`` — eq. 29 with
+    the rates of eqs. 35, 37 and δ̇ = −γδ, for the network input y; the gains are the
+    parts of a :class:`TaskSpaceStage` pack."""
+    K1, phi0 = part(values, bounds, _K1), part(values, bounds, _PHI0)
+    gains = part(values, bounds, _STAGE_GAINS)
+    gamma_W, gamma_phi, gamma_delta, sigma_weights, sigma_bounds, delta_floor = (
+        gains[0], gains[1], gains[2], gains[3], gains[4], gains[5])
+    centers, inv_denominator, scale, offset = network_parts(values, bounds, _CENTERS)
+    xi = gaussian_basis(y, centers, inv_denominator, scale, offset)
+    B = bound_regressor(v)
+    rho = dot(B, phi)                                                          # eq. 28, ρ̂ = Bᵀφ̂
+    nn = mv(W.T, xi)
+    force = eq29(X, K1, r, J, e, nn, rho, delta)                               # eq. 29
+    dW = weight_rate(gamma_W, xi, r, W, sigma_weights)                         # eq. 35
+    r_norm = math.sqrt(dot(r, r))
+    dphi = bound_rate(gamma_phi, B, r_norm, phi, phi0, sigma_bounds, bound_max)  # eq. 37
+    ddelta = delta_rate(gamma_delta, delta, delta_floor)                      # δ̇ = −γδ
+    return force, dW, dphi, ddelta, xi, rho, nn

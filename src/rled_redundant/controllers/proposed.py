@@ -29,12 +29,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._numba import Pack, law, part
+from .._products import dot, mv, vm
 from ..adaptation import Modifications, bound_rate, current_bound_regressor, delta_rate, robust_term, weight_rate
 from ..exceptions import ParameterError
-from ..model import RobotModel
+from ..model import ModelTerms, RobotModel
 from ..motors import MotorParameters
-from ..rbf import RBFNetwork
-from .base import ControlOutput, StateLayout, TaskSpaceGains, TaskSpaceStage, task_signals
+from ..rbf import RBFNetwork, gaussian_basis
+from .base import (
+    _ALPHA, _INV_DENOMINATOR, _STAGE_GAINS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains, TaskSpaceStage,
+    network_parts, task_space_rates,
+)
+from .task_space import _pose_errors, checked, network_input_law, task_errors, task_space_law
 
 __all__ = ["CurrentFeedforward", "CurrentLoopGains", "ProposedController"]
 
@@ -120,6 +126,16 @@ class ProposedController:
         if self.feedforward is CurrentFeedforward.FILTER:
             shapes["zeta"] = (n,)
         self.layout = StateLayout(**shapes)
+        m, mz = known.m, 6 if self.stage.pose else known.m
+        self.signal_layout = StateLayout(
+            z=(mz,), z_d=(m,), e=(m,), e_N=(n,), r=(n,), g=(n,), I_d=(n,), e1=(n,), tau_d=(n,), rho=(), rho1=(),
+            delta=(), delta1=(), W_norm=(), W1_norm=(), nn=(n,), nn1=(n,), xi_max=(), xi1_max=(), phi=(4,), psi=(2,))
+        cg, km = current_gains, known_motors
+        self.pack = Pack(*self.stage.parts, km.torque_constant, self.Kd1, km.resistance, km.back_emf_constant,
+                         km.inductance, cg.psi0, current_network.centers, current_network._inv_denominator,
+                         current_network.input_scale, current_network.input_offset,
+                         (cg.gamma_W1, cg.gamma_psi, cg.gamma_delta1, modifications.delta1_floor, filter_time_constant))
+        self._no_rate = np.zeros(0)
 
     def initial_state(self, t: float = 0.0, q=None, v=None, current=None) -> np.ndarray:
         """(Ŵ, Ŵ₁, φ̂, ψ̂, δ, δ₁)(0); the command filter, if any, starts at I_d(0) when the
@@ -136,39 +152,30 @@ class ProposedController:
         return L.pack(**parts)
 
     def evaluate(self, t, q, v, current, zc, want_signals=False) -> ControlOutput:
-        L, cg, mods = self.layout, self.current_gains, self.modifications
-        W, W1 = L.view(zc, "W"), L.view(zc, "W1")
-        phi, psi = L.view(zc, "phi"), L.view(zc, "psi")
-        delta, delta1 = L.view(zc, "delta"), L.view(zc, "delta1")
-        force, dW, dphi, ddelta, terms, xi, rho = self.stage.evaluate(t, q, v, W, phi, delta)
-        I_d = force / self.motors.torque_constant                      # eq. 29: K̂_m I_d = …
-        e1 = I_d - current                                             # e₁ = I_d − I
-        xi1 = self.current_network.basis(np.concatenate([q, v, terms.r, current]))
-        D = current_bound_regressor(v)
-        rho1 = float(D @ psi)                                          # ρ̂₁ = Dᵀψ̂
-        U = W1.T @ xi1 + self.Kd1 * e1 + robust_term(rho1, e1, delta1)  # eq. 33
-        extra = {}
-        if self.feedforward is not CurrentFeedforward.NONE:
-            if self.feedforward is CurrentFeedforward.FILTER:
-                Id_rate = (I_d - L.view(zc, "zeta")) / self.filter_time_constant
-                extra["zeta"] = Id_rate
-            else:
-                Id_rate = self._desired_current_rate(t, q, v, current, W, phi, delta, dW, dphi, ddelta)
-            m = self.motors
-            U = U + m.resistance * current + m.back_emf_constant * v + m.inductance * Id_rate  # Ĥ
-        dW1 = weight_rate(cg.gamma_W1, xi1, e1, W1, mods.sigma_weights)                        # eq. 36
-        e1_norm = math.sqrt(float(e1 @ e1))
-        dpsi = bound_rate(cg.gamma_psi, D, e1_norm, psi, cg.psi0, mods.sigma_bounds, mods.bound_max)  # eq. 38
-        ddelta1 = delta_rate(cg.gamma_delta1, delta1, mods.delta1_floor)                          # δ̇₁ = −γ₁δ₁
-        rate = L.pack(W=dW, W1=dW1, phi=dphi, psi=dpsi, delta=ddelta, delta1=ddelta1, **extra)
-        signals = None
-        if want_signals:
-            signals = task_signals(terms)
-            signals.update(I_d=I_d, e1=e1, tau_d=force, rho=rho, rho1=rho1, delta=delta, delta1=delta1,
-                           W_norm=float(np.linalg.norm(W)), W1_norm=float(np.linalg.norm(W1)),
-                           nn=W.T @ xi, nn1=W1.T @ xi1, xi_max=float(xi.max()), xi1_max=float(xi1.max()),
-                           phi=phi.copy(), psi=psi.copy())
-        return ControlOutput(U, rate, signals)
+        """Eqs. 29 and 33 with the rates of eqs. 35–38: one call into :func:`proposed_step`."""
+        stage = self.stage
+        known = stage.known
+        Id_rate = self._no_rate
+        if self.feedforward is CurrentFeedforward.MODEL:
+            L = self.layout
+            W, phi, delta = L.view(zc, "W"), L.view(zc, "phi"), L.view(zc, "delta")
+            _, dW, dphi, ddelta, *_ = stage.evaluate(t, q, v, W, phi, delta)
+            Id_rate = self._desired_current_rate(t, q, v, current, W, phi, delta, dW, dphi, ddelta)
+        M, C, G, J, Jdot, tip = known.task_and_dynamics(q, v)
+        zd, dzd, ddzd = stage.reference.sample(t)
+        g, gdot = stage.subtask.evaluate(known, q, v)
+        if stage.pose:
+            mt = ModelTerms(z=tip.translation.copy(), rotation=tip.rotation, J=J, Jdot=Jdot)
+            z, e, edot, e_rate = _pose_errors(mt, stage.reference, zd, dzd, J, v)
+        else:
+            z, e, edot, e_rate = tip.translation, None, None, None
+        n, nz = known.n, self.layout.size
+        out = np.empty(n + nz + (self.signal_layout.size if want_signals else 0))
+        checked(proposed_step, J, J, Jdot, M, C, G, z, e, edot, e_rate, zd, dzd, ddzd, g, gdot, q, v, current, zc,
+                self.pack.values, self.pack.bounds, stage.bound_max, _FEEDFORWARD[self.feedforward], Id_rate,
+                want_signals, out)
+        signals = SignalRow(out[n + nz:], self.signal_layout) if want_signals else None
+        return ControlOutput(out[:n], out[n:n + nz], signals)
 
     def _desired_current_rate(self, t, q, v, current, W, phi, delta, dW, dphi, ddelta):
         """İ_d along the known model's prediction, by a central difference of eq. 29."""
@@ -178,23 +185,145 @@ class ProposedController:
         minus = self.stage.evaluate(t - h, q - h * v, v - h * a, W - h * dW, phi - h * dphi, delta - h * ddelta)[0]
         return (plus - minus) / (2.0 * h * self.motors.torque_constant)
 
-    def lyapunov(self, signals: dict, M: np.ndarray, inductance: np.ndarray, zc: np.ndarray) -> float:
+    def lyapunov(self, signals, M: np.ndarray, inductance: np.ndarray, zc: np.ndarray) -> float:
         """E of eq. 39 with the ideal weights and bounds taken as zero (they are unknown):
         ½eᵀe + ½rᵀMr + ½e₁ᵀLe₁ + ½‖Ŵ‖²/γ_W + ½‖Ŵ₁‖²/γ_W1 + ½‖φ̂‖²/γ_φ + ½‖ψ̂‖²/γ_ψ + δ/γ + δ₁/γ₁."""
         L, g, cg = self.layout, self.stage.gains, self.current_gains
-        e, r, e1 = signals["e"], signals["r"], signals["e1"]
-        value = 0.5 * (e @ e + r @ M @ r + e1 @ (inductance * e1))
-        for name, gamma in (("W", g.gamma_W), ("W1", cg.gamma_W1), ("phi", g.gamma_phi), ("psi", cg.gamma_psi)):
-            if gamma > 0:
-                part = np.ravel(L.view(zc, name))
-                value += 0.5 * float(part @ part) / gamma
-        if g.gamma_delta > 0:
-            value += L.view(zc, "delta") / g.gamma_delta
-        if cg.gamma_delta1 > 0:
-            value += L.view(zc, "delta1") / cg.gamma_delta1
-        return float(value)
+        return lyapunov_function(
+            signals["e"], signals["r"], signals["e1"], M, np.asarray(inductance, dtype=float),
+            np.ravel(L.view(zc, "W")), np.ravel(L.view(zc, "W1")), L.view(zc, "phi"), L.view(zc, "psi"),
+            float(L.view(zc, "delta")), float(L.view(zc, "delta1")),
+            float(g.gamma_W), float(cg.gamma_W1), float(g.gamma_phi), float(cg.gamma_psi),
+            float(g.gamma_delta), float(cg.gamma_delta1))
 
     def to_dict(self) -> dict:
         return {"kind": "proposed", **self.stage.to_dict(), "current_gains": self.current_gains.to_dict(),
                 "current_network": self.current_network.to_dict(), "known_motors": self.motors.to_dict(),
                 "feedforward": self.feedforward.value, "filter_time_constant": self.filter_time_constant}
+
+
+_FEEDFORWARD = {CurrentFeedforward.NONE: 0, CurrentFeedforward.MODEL: 1, CurrentFeedforward.FILTER: 2}
+
+# the parts of ProposedController.pack after the TaskSpaceStage's, in their order
+(_KM, _KD1, _R, _KV, _L, _PSI0, _CENTERS1, _INV_DENOMINATOR1, _INPUT_SCALE1, _INPUT_OFFSET1,
+ _CURRENT_GAINS) = range(_STAGE_GAINS + 1, _STAGE_GAINS + 12)
+
+
+@law
+def current_loop_law(I_d, current, q, v, r, W1, psi, delta1, Id_rate, values, bounds, bound_max,
+                     sigma_weights, sigma_bounds, feedforward):
+    """Step 2: eq. 33 and the rates of eqs. 36, 38 and δ̇₁ = −γ₁δ₁, for the desired current
+    I_d of step 1; with ``feedforward`` the part Ĥ = R̂I + k̂_v q̇ + L̂ İ̂_d of H (eq. 24) the
+    known motors give is added. Returns ``(U, Ŵ̇₁, ψ̂̇, δ̇₁, e₁, ξ₁, ρ̂₁, Ŵ₁ᵀξ₁)``."""
+    Kd1, psi0 = part(values, bounds, _KD1), part(values, bounds, _PSI0)
+    gains = part(values, bounds, _CURRENT_GAINS)
+    gamma_W1, gamma_psi, gamma_delta1, delta1_floor = gains[0], gains[1], gains[2], gains[3]
+    centers, inv_denominator, scale, offset = network_parts(values, bounds, _CENTERS1)
+    e1 = I_d - current                                                         # e₁ = I_d − I
+    xi1 = gaussian_basis(np.concatenate((q, v, r, current)), centers, inv_denominator, scale, offset)  # y₁
+    D = current_bound_regressor(v)
+    rho1 = dot(D, psi)                                                         # ρ̂₁ = Dᵀψ̂
+    nn1 = mv(W1.T, xi1)
+    U = nn1 + Kd1 * e1 + robust_term(rho1, e1, delta1)                         # eq. 33
+    if feedforward:
+        R, kv, L = part(values, bounds, _R), part(values, bounds, _KV), part(values, bounds, _L)
+        U = U + R * current + kv * v + L * Id_rate                             # Ĥ
+    dW1 = weight_rate(gamma_W1, xi1, e1, W1, sigma_weights)                    # eq. 36
+    e1_norm = math.sqrt(dot(e1, e1))
+    dpsi = bound_rate(gamma_psi, D, e1_norm, psi, psi0, sigma_bounds, bound_max)  # eq. 38
+    ddelta1 = delta_rate(gamma_delta1, delta1, delta1_floor)                  # δ̇₁ = −γ₁δ₁
+    return U, dW1, dpsi, ddelta1, e1, xi1, rho1, nn1
+
+
+@law
+def proposed_step(J, Jdot, M, C, G, z, e_given, edot_given, e_rate_given, zd, dzd, ddzd, g, gdot, q, v, current,
+                  zc, values, bounds, bound_max, feedforward, Id_rate_model, want_signals, out):
+    """One evaluation of :class:`ProposedController`: from the known model's terms, the
+    reference and the subtask at one instant, write ``[U, ż_c, signals]`` into ``out`` (the
+    signals in the order of its ``signal_layout``, if wanted); return whether J Jᵀ was
+    regular. Position tasks pass ``e_given = None`` (the errors come from ``z``, the tip
+    position); the pose task passes its errors (``_pose_errors``)."""
+    m, n = J.shape
+    gains = part(values, bounds, _STAGE_GAINS)
+    sigma_weights, sigma_bounds = gains[3], gains[4]
+    N = part(values, bounds, _INV_DENOMINATOR).size
+    N1 = part(values, bounds, _INV_DENOMINATOR1).size
+    W = zc[:N * n].reshape((N, n))
+    W1 = zc[N * n:(N + N1) * n].reshape((N1, n))
+    k = (N + N1) * n
+    phi, psi, delta, delta1 = zc[k:k + 4], zc[k + 4:k + 6], zc[k + 6], zc[k + 7]
+    if e_given is None:
+        z_task = z[:m]
+        e, edot = task_errors(z_task, zd, dzd, J, v)
+        e_rate = edot
+    else:
+        z_task, e, edot, e_rate = z, e_given, edot_given, e_rate_given
+    Jp, vr, vr_dot, r, eN, X, regular = task_space_law(J, Jdot, M, C, G, e, e_rate, dzd, ddzd, g, gdot,
+                                                       part(values, bounds, _ALPHA), v)
+    force, dW, dphi, ddelta, xi, rho, nn = task_space_rates(
+        X, J, e, r, network_input_law(ddzd, dzd, zd, edot, q, v, g, gdot), v, W, phi, delta, values, bounds, bound_max)
+    I_d = force / part(values, bounds, _KM)                                    # eq. 29: K̂_m I_d = …
+    if feedforward == 2:  # the command filter: ζ̇ = İ̂_d = (I_d − ζ)/τ
+        Id_rate = (I_d - zc[k + 8:k + 8 + n]) / part(values, bounds, _CURRENT_GAINS)[4]
+    else:
+        Id_rate = Id_rate_model
+    U, dW1, dpsi, ddelta1, e1, xi1, rho1, nn1 = current_loop_law(
+        I_d, current, q, v, r, W1, psi, delta1, Id_rate, values, bounds, bound_max, sigma_weights, sigma_bounds,
+        feedforward != 0)
+    out[:n] = U
+    rate = out[n:]
+    rate[:N * n] = dW.ravel()
+    rate[N * n:k] = dW1.ravel()
+    rate[k:k + 4] = dphi
+    rate[k + 4:k + 6] = dpsi
+    rate[k + 6] = ddelta
+    rate[k + 7] = ddelta1
+    if feedforward == 2:
+        rate[k + 8:k + 8 + n] = Id_rate
+    if want_signals:  # in the order of ProposedController.signal_layout
+        j = n + k + 8 + (n if feedforward == 2 else 0)
+        j = _put(out, j, z_task)
+        j = _put(out, j, zd)
+        j = _put(out, j, e)
+        j = _put(out, j, eN)
+        j = _put(out, j, r)
+        j = _put(out, j, g)
+        j = _put(out, j, I_d)
+        j = _put(out, j, e1)
+        j = _put(out, j, force)
+        w, w1 = W.ravel(), W1.ravel()
+        out[j], out[j + 1], out[j + 2], out[j + 3] = rho, rho1, delta, delta1
+        out[j + 4], out[j + 5] = math.sqrt(dot(w, w)), math.sqrt(dot(w1, w1))  # ‖Ŵ‖, ‖Ŵ₁‖
+        j = _put(out, j + 6, nn)
+        j = _put(out, j, nn1)
+        out[j], out[j + 1] = xi.max(), xi1.max()
+        j = _put(out, j + 2, phi)
+        _put(out, j, psi)
+    return regular
+
+
+@law
+def _put(out, j, x):
+    """Write ``x`` into ``out`` from ``j`` on; return where it ends."""
+    out[j:j + x.size] = x
+    return j + x.size
+
+
+@law
+def lyapunov_function(e, r, e1, M, inductance, W, W1, phi, psi, delta, delta1,
+                      gamma_W, gamma_W1, gamma_phi, gamma_psi, gamma_delta, gamma_delta1):
+    """E of eq. 39 (see :meth:`ProposedController.lyapunov`); W, W1 flattened."""
+    value = 0.5 * (dot(e, e) + dot(vm(r, M), r) + dot(e1, inductance * e1))
+    if gamma_W > 0:
+        value += 0.5 * dot(W, W) / gamma_W
+    if gamma_W1 > 0:
+        value += 0.5 * dot(W1, W1) / gamma_W1
+    if gamma_phi > 0:
+        value += 0.5 * dot(phi, phi) / gamma_phi
+    if gamma_psi > 0:
+        value += 0.5 * dot(psi, psi) / gamma_psi
+    if gamma_delta > 0:
+        value += delta / gamma_delta
+    if gamma_delta1 > 0:
+        value += delta1 / gamma_delta1
+    return value
