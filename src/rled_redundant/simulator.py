@@ -3,8 +3,16 @@
 The joint state is ``(x_plant, z_controller)``: the adaptive parameters are integrated
 by the same integrator as the arm and the motors. Optionally the controller is sampled
 (zero-order hold on its command, forward-Euler update of its states at each sample).
-Logs are preallocated; a run whose state stops being finite or leaves the given bounds
-ends with a status saying why, and keeps every sample it had.
+Logs are preallocated for every ``log_every``-th sample (memory does not grow during a run);
+a run whose state stops being finite or leaves the given bounds ends with a status saying
+why, and keeps every sample it had.
+
+The step works in place on preallocated buffers; the RK4 sums and the divergence checks are
+compiled (:mod:`rled_redundant._numba`). A logged sample stores the state, the command, the
+Lyapunov function and the controller's signals (one row copy when they come as a
+:class:`~rled_redundant.controllers.base.SignalRow`); what follows from the state and the
+command — the motor torque, the applied voltage, the limit hits — is computed from the logs
+at the end, by the plant's own formulas.
 """
 
 from __future__ import annotations
@@ -16,6 +24,9 @@ from typing import Callable
 
 import numpy as np
 
+from ._numba import law
+from ._products import dot
+from .controllers.base import SignalRow
 from .exceptions import ParameterError, SimulationDiverged
 from .plant import RLEDPlant
 from .results import COMPLETED, Results
@@ -74,83 +85,63 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
                              "give the controller a motor_model (static motor model) or drop the plant's motors.")
     x0 = np.asarray(x0, dtype=float)
     plant.split(x0)
-    n, nx = plant.n, plant.nx
+    n, nx, electric = plant.n, plant.nx, plant.electric
     if z0 is None:
-        zc = controller.initial_state(0.0, x0[:n], x0[n:2 * n], x0[2 * n:] if plant.electric else None)
+        zc = controller.initial_state(0.0, x0[:n], x0[n:2 * n], x0[2 * n:] if electric else None)
     else:
         zc = np.asarray(z0, dtype=float)
     dt, steps = options.dt, options.steps
-    n_log = steps // options.log_every + 1
     started = time.perf_counter()
+    evaluate, derivative = controller.evaluate, plant.derivative
+    s = np.concatenate([x0, zc])  # the joint state (x_plant, z_controller), stepped in place
+    stage = np.empty_like(s)  # the state an RK4 stage is evaluated at
+    k1, k2, k3, k4 = (np.empty_like(s) for _ in range(4))
 
-    def joint_rate(t, s, want=False):
-        x, z = s[:nx], s[nx:]
-        out = controller.evaluate(t, x[:n], x[n:2 * n], x[2 * n:] if plant.electric else None, z, want)
-        return np.concatenate([plant.derivative(t, x, out.command), out.state_rate]), out
+    def views(buffer):
+        return buffer[:n], buffer[n:2 * n], buffer[2 * n:nx] if electric else None, buffer[:nx], buffer[nx:]
 
-    logs: dict[str, np.ndarray] = {}
-    t_log = np.empty(n_log)
+    at_s, at_stage = views(s), views(stage)
+    k1x, k2x, k3x, k4x = k1[:nx], k2[:nx], k3[:nx], k4[:nx]
 
-    def record(k, t, s, out):
-        x, z = s[:nx], s[nx:]
-        q, v = x[:n], x[n:2 * n]
-        row = {"q": q, "v": v}
-        if plant.electric:
-            row["I"] = x[2 * n:]
-            row["tau"] = plant.torque(x)
-            row["U"] = out.command
-            row["U_applied"] = plant.applied_voltage(out.command)
-            v_hit, c_hit = plant.limits_hit(x, out.command)
-            row["voltage_limit_hit"] = v_hit
-            row["current_limit_hit"] = c_hit
-        else:
-            row["tau"] = out.command
-        row.update(out.signals)
-        M = plant.model.mass_matrix(q)
-        L = plant.motors.inductance if plant.electric else None
-        row["lyapunov"] = controller.lyapunov(out.signals, M, L, z)
-        if not logs:
-            for name, value in row.items():
-                value = np.asarray(value)
-                logs[name] = np.zeros((n_log, *value.shape), dtype=value.dtype)
-        for name, value in row.items():
-            logs[name][k] = value
-        t_log[k] = t
+    def joint_rate(t, at, k, kx, want=False):
+        q, v, current, x, z = at
+        out = evaluate(t, q, v, current, z, want)
+        derivative(t, x, out.command, kx)
+        k[nx:] = out.state_rate
+        return out
 
-    s = np.concatenate([x0, zc])
+    log = _Log(steps // options.log_every + 1, plant, controller)
     status = COMPLETED
-    k_log = 0
-    t = 0.0
     held = None
     last_progress = -1
+    lim = plant.motors.current_limit if electric else None
     for step in range(steps + 1):
         t = step * dt
-        sampled = options.control_period is None or step % options.control_period == 0
-        want = step % options.log_every == 0
         if options.control_period is None:
-            k1, out = joint_rate(t, s, True)
+            out = joint_rate(t, at_s, k1, k1x, True)
         else:
-            if sampled:
-                held = controller.evaluate(t, s[:n], s[n:2 * n], s[2 * n:nx] if plant.electric else None, s[nx:], True)
+            if step % options.control_period == 0:
+                held = evaluate(t, *at_s[:3], at_s[4], True)
             out = held
-        if want:
-            record(k_log, t, s, out)
-            k_log += 1
-        reason = _divergence(s, nx, n, plant.electric, out.signals, options)
+        if step % options.log_every == 0:
+            log.record(t, s, out)
+        reason = _divergence(s, nx, n, electric, out.signals, options)
         if reason:
             status = f"diverged at t = {t:.3f} s: {reason}"
             break
         if step == steps:
             break
         if options.control_period is None:
-            k2, _ = joint_rate(t + dt / 2, s + dt / 2 * k1)
-            k3, _ = joint_rate(t + dt / 2, s + dt / 2 * k2)
-            k4, _ = joint_rate(t + dt, s + dt * k3)
-            s = s + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+            rk4_stage(s, k1, dt / 2, stage)
+            joint_rate(t + dt / 2, at_stage, k2, k2x)
+            rk4_stage(s, k2, dt / 2, stage)
+            joint_rate(t + dt / 2, at_stage, k3, k3x)
+            rk4_stage(s, k3, dt, stage)
+            joint_rate(t + dt, at_stage, k4, k4x)
+            rk4_combine(s, k1, k2, k3, k4, dt)
         else:
-            s = _rk4_held(plant, s, nx, t, dt, held)
-        if plant.electric and plant.motors.current_limit is not None:
-            lim = plant.motors.current_limit
+            _rk4_held(derivative, s, nx, t, dt, held, stage, k1x, k2x, k3x, k4x)
+        if lim is not None:
             s[2 * n:nx] = np.clip(s[2 * n:nx], -lim, lim)
         if progress is not None:
             pct = int(100 * step / steps)
@@ -158,7 +149,7 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
                 last_progress = pct
                 progress(t / options.horizon)
     results = Results(
-        t=t_log[:k_log].copy(), signals={k: v[:k_log].copy() for k, v in logs.items()},
+        t=log.t[:log.count].copy(), signals=log.signals(),
         config={**(config or {}), "simulation": asdict(options)}, status=status,
         wall_time=time.perf_counter() - started)
     if status != COMPLETED and options.raise_on_divergence:
@@ -168,33 +159,144 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
     return results
 
 
-def _rk4_held(plant, s, nx, t, dt, held):
+class _Log:
+    """Preallocated logs of one run: ``capacity`` samples of the state, the command, the
+    Lyapunov function and the controller's signals."""
+
+    def __init__(self, capacity: int, plant: RLEDPlant, controller) -> None:
+        self.plant, self.controller = plant, controller
+        self.capacity, self.count = capacity, 0
+        self.t = np.empty(capacity)
+        self.x = np.empty((capacity, plant.nx))
+        self.lyapunov = np.empty(capacity)
+        self.command = None  # allocated at the first sample, as the signals
+        self.rows = None  # SignalRow values, or
+        self.named: dict[str, np.ndarray] = {}  # one array per signal of a plain mapping
+        self.layout = None
+        self.inductance = plant.motors.inductance if plant.electric else None
+
+    def record(self, t: float, s: np.ndarray, out) -> None:
+        k, nx, n = self.count, self.plant.nx, self.plant.n
+        signals = out.signals
+        if k == 0:
+            self.command = np.empty((self.capacity, *np.shape(out.command)))
+            if isinstance(signals, SignalRow):
+                self.layout = signals.layout
+                self.rows = np.empty((self.capacity, signals.values.size))
+        self.t[k] = t
+        self.x[k] = s[:nx]
+        self.command[k] = out.command
+        if self.rows is not None:
+            self.rows[k] = signals.values
+        else:
+            for name, value in (signals or {}).items():
+                if name not in self.named:
+                    value = np.asarray(value)
+                    self.named[name] = np.zeros((self.capacity, *value.shape), dtype=value.dtype)
+                self.named[name][k] = value
+        M = self.plant.model.mass_matrix(s[:n])
+        self.lyapunov[k] = self.controller.lyapunov(signals, M, self.inductance, s[nx:])
+        self.count = k + 1
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """The logged signals by name, as :class:`Results` holds them (new arrays)."""
+        plant, K, n = self.plant, self.count, self.plant.n
+        x, u = self.x[:K], self.command[:K] if self.command is not None else np.zeros((0, n))
+        out = {"q": x[:, :n].copy(), "v": x[:, n:2 * n].copy()}
+        if plant.electric:
+            m = plant.motors
+            current = x[:, 2 * n:].copy()
+            out["I"] = current
+            out["tau"] = m.torque_constant * current                                   # eq. 10
+            out["U"] = u.copy()
+            out["U_applied"] = plant.applied_voltage(u).copy()
+            out["voltage_limit_hit"] = (np.zeros(u.shape, bool) if m.voltage_limit is None
+                                        else np.abs(u) > m.voltage_limit)
+            out["current_limit_hit"] = (np.zeros(current.shape, bool) if m.current_limit is None
+                                        else np.abs(current) >= m.current_limit)
+        else:
+            out["tau"] = u.copy()
+        if self.rows is not None:
+            rows = self.rows[:K]
+            out.update({name: _columns(rows, self.layout, name) for name in self.layout.shapes})
+        else:
+            out.update({name: values[:K].copy() for name, values in self.named.items()})
+        out["lyapunov"] = self.lyapunov[:K].copy()
+        return out
+
+
+def _columns(rows: np.ndarray, layout, name: str) -> np.ndarray:
+    """Signal ``name`` of every logged row, shape (K, *shape), a new contiguous array."""
+    where = layout.slices[name]
+    return np.ascontiguousarray(rows[:, where]).reshape(rows.shape[0], *layout.shapes[name])
+
+
+@law
+def rk4_stage(s: np.ndarray, k: np.ndarray, h: float, out: np.ndarray) -> None:
+    """``out = s + h k``: the state at an RK4 stage."""
+    for i in range(s.size):
+        out[i] = s[i] + h * k[i]
+
+
+@law
+def rk4_combine(s: np.ndarray, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray, dt: float) -> None:
+    """``s ← s + dt/6 (k1 + 2 k2 + 2 k3 + k4)`` in place: one RK4 step."""
+    h = dt / 6.0
+    for i in range(s.size):
+        s[i] = s[i] + h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+def _rk4_held(derivative, s, nx, t, dt, held, stage, k1, k2, k3, k4):
     """RK4 of the plant with the command held, Euler for the sampled controller's states."""
-    x = s[:nx]
-    u = held.command
-    k1 = plant.derivative(t, x, u)
-    k2 = plant.derivative(t + dt / 2, x + dt / 2 * k1, u)
-    k3 = plant.derivative(t + dt / 2, x + dt / 2 * k2, u)
-    k4 = plant.derivative(t + dt, x + dt * k3, u)
-    out = s.copy()
-    out[:nx] = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    out[nx:] = s[nx:] + dt * held.state_rate
-    return out
+    x, xs, u = s[:nx], stage[:nx], held.command
+    derivative(t, x, u, k1)
+    rk4_stage(x, k1, dt / 2, xs)
+    derivative(t + dt / 2, xs, u, k2)
+    rk4_stage(x, k2, dt / 2, xs)
+    derivative(t + dt / 2, xs, u, k3)
+    rk4_stage(x, k3, dt, xs)
+    derivative(t + dt, xs, u, k4)
+    rk4_combine(x, k1, k2, k3, k4, dt)
+    s[nx:] = s[nx:] + dt * held.state_rate
 
 
 def _divergence(s, nx, n, electric, signals, options: SimulationOptions) -> str:
-    if not np.all(np.isfinite(s)):
-        bad = "plant state" if not np.all(np.isfinite(s[:nx])) else "controller state (adaptive parameters)"
-        return f"the {bad} is no longer finite"
-    vmax = float(np.max(np.abs(s[n:2 * n])))
-    if vmax > options.max_joint_velocity:
-        return f"a joint velocity reached {vmax:.3g} rad/s (limit {options.max_joint_velocity:g})"
+    e = signals["e"] if signals is not None and "e" in signals else None
+    code, value = divergence_check(s, nx, n, electric, np.asarray(e, dtype=float) if e is not None else None,
+                                   float(options.max_joint_velocity), float(options.max_current),
+                                   float(options.max_task_error))
+    if code == 0:
+        return ""
+    if code == 1:
+        return "the plant state is no longer finite"
+    if code == 2:
+        return "the controller state (adaptive parameters) is no longer finite"
+    if code == 3:
+        return f"a joint velocity reached {value:.3g} rad/s (limit {options.max_joint_velocity:g})"
+    if code == 4:
+        return f"a motor current reached {value:.3g} A (limit {options.max_current:g})"
+    return f"the task error reached {value:.3g} m (limit {options.max_task_error:g})"
+
+
+@law
+def divergence_check(s, nx, n, electric, e, max_joint_velocity, max_current, max_task_error):
+    """``(code, value)``: 0 when the run may go on; 1, 2: the plant, the controller state is
+    not finite; 3, 4, 5: max |q̇_i|, max |I_i|, ‖e‖ is past its bound (``value``)."""
+    for i in range(s.size):
+        if not math.isfinite(s[i]):
+            for j in range(nx):
+                if not math.isfinite(s[j]):
+                    return 1, 0.0
+            return 2, 0.0
+    vmax = np.max(np.abs(s[n:2 * n]))
+    if vmax > max_joint_velocity:
+        return 3, vmax
     if electric:
-        imax = float(np.max(np.abs(s[2 * n:nx])))
-        if imax > options.max_current:
-            return f"a motor current reached {imax:.3g} A (limit {options.max_current:g})"
-    if signals is not None and "e" in signals:
-        enorm = float(np.linalg.norm(signals["e"]))
-        if not math.isfinite(enorm) or enorm > options.max_task_error:
-            return f"the task error reached {enorm:.3g} m (limit {options.max_task_error:g})"
-    return ""
+        imax = np.max(np.abs(s[2 * n:nx]))
+        if imax > max_current:
+            return 4, imax
+    if e is not None:
+        enorm = math.sqrt(dot(e, e))
+        if not math.isfinite(enorm) or enorm > max_task_error:
+            return 5, enorm
+    return 0, 0.0
