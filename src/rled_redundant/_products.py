@@ -59,9 +59,9 @@ def dot(a: np.ndarray, b: np.ndarray) -> float:
 def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``A @ x`` of a matrix and a vector."""
     rows, cols = A.shape
-    y = np.zeros(rows)
     if rows == 0 or cols == 0:
-        return y
+        return np.zeros(rows)
+    y = np.empty(rows)
     if rows == 1:  # NumPy takes a dot product
         y[0] = dot(A[0], x)
         return y
@@ -104,9 +104,9 @@ def mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     n = B.shape[1]
     if k > 64:  # the kernels block the sum over k
         return A @ B
-    C = np.zeros((m, n))
     if k == 0:
-        return C
+        return np.zeros((m, n))
+    C = np.empty((m, n))
     for i in range(m):
         for j in range(n):
             s = A[i, 0] * B[0, j]

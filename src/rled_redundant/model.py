@@ -210,6 +210,8 @@ class RobotModel:
         self.identity.setflags(write=False)
         self._has_gravity = _gravity_acts(self.model)
         self._crba_symmetric = _crba_is_symmetric(self.model)
+        self._no_gravity = np.zeros(self.n)
+        self._no_gravity.setflags(write=False)
         self.joint_names = [self.model.names[i] for i in range(1, self.model.njoints)]
         self.lower_limits = np.array(self.model.lowerPositionLimit, dtype=float)
         self.upper_limits = np.array(self.model.upperPositionLimit, dtype=float)
@@ -287,6 +289,7 @@ class RobotModel:
         """Task kinematics and (optionally) the terms of eq. 6 at ``(q, q̇)``, in one pass."""
         if dynamics:
             M, C, G, J, Jdot, placement = self.task_and_dynamics(q, v)
+            G = G.copy() if G is self._no_gravity else G
         else:
             pin.computeJointJacobiansTimeVariation(self.model, self.data, q, v)
             M = C = G = None
@@ -296,18 +299,25 @@ class RobotModel:
 
     def task_and_dynamics(self, q: np.ndarray, v: np.ndarray) -> tuple:
         """``(M, C, G, J, J̇, tip placement)`` at ``(q, q̇)``: :meth:`evaluate` without its
-        wrapper, for the simulation step. The arrays are new; read the tip position from the
-        placement (``placement.translation`` is a view into it: keep the placement alive)."""
-        model, data = self.model, self.data
-        M = pin.crba(model, data, q)
+        wrapper, for the simulation step. The arrays are new (G of an arm gravity cannot act
+        on is a read-only zero vector); read the tip position from the placement
+        (``placement.translation`` is a view into it: keep the placement alive)."""
+        M, C, G, J6, Jdot6, placement = self.frame_dynamics(q, v)
+        return M, C, G, J6[self._rows], Jdot6[self._rows], placement
+
+    def frame_dynamics(self, q: np.ndarray, v: np.ndarray) -> tuple:
+        """:meth:`task_and_dynamics` with the tip's whole 6-D LOCAL_WORLD_ALIGNED Jacobian and
+        its time variation, of which the task's J and J̇ are the first m rows."""
+        model, data, tip = self.model, self.data, self.tip_id
+        M = _crba(model, data, q)
         if not self._crba_symmetric:
             M[self._lower] = M.T[self._lower]  # Pinocchio versions whose crba fills the upper triangle only
-        G = pin.computeGeneralizedGravity(model, data, q) if self._has_gravity else np.zeros(self.n)
+        G = _gravity(model, data, q) if self._has_gravity else self._no_gravity
         # computeCoriolisMatrix also fills the joint Jacobians and their time variation, with the
         # arithmetic of computeJointJacobiansTimeVariation (tests/test_model.py checks it bit for bit)
-        C = pin.computeCoriolisMatrix(model, data, q, v)
-        J, Jdot, placement = self._tip_jacobians()
-        return M, C, G, J, Jdot, placement
+        C = _coriolis(model, data, q, v)
+        placement = _frame_placement(model, data, tip)
+        return M, C, G, _frame_jacobian(model, data, tip, _LWA), _frame_jacobian_rate(model, data, tip, _LWA), placement
 
     def _tip_jacobians(self):
         """J, J̇ of the task and the tip placement, from the joint Jacobians already in ``data``."""
@@ -503,6 +513,12 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
                 H[0:3, j, k] = Da[j, k]
                 Hd[0:3, j, k] = Dad[j, k]
     return J[:rows].copy(), H[:rows].copy(), Hd[:rows].copy()
+
+
+# the Pinocchio calls of the simulation step, looked up once
+_crba, _gravity, _coriolis = pin.crba, pin.computeGeneralizedGravity, pin.computeCoriolisMatrix
+_frame_placement, _frame_jacobian = pin.updateFramePlacement, pin.getFrameJacobian
+_frame_jacobian_rate, _LWA = pin.getFrameJacobianTimeVariation, pin.LOCAL_WORLD_ALIGNED
 
 
 def _crba_is_symmetric(model: pin.Model) -> bool:

@@ -199,9 +199,9 @@ class RLEDPlant:
             none if m is None or m.voltage_limit is None else m.voltage_limit,
             none if m is None or m.current_limit is None else m.current_limit,
             td.frequencies, td.sine, td.cosine, kd.frequencies, kd.sine, kd.cosine,
+            (friction.coulomb, friction.viscous, friction.smoothing, float(friction.kind is FrictionKind.ALIGNED)),
         )
-        self._friction = (float(friction.coulomb), float(friction.viscous), float(friction.smoothing),
-                          friction.kind is FrictionKind.ALIGNED)
+        self._values, self._bounds = self._pack.values, self._pack.bounds
 
     @property
     def electric(self) -> bool:
@@ -246,10 +246,8 @@ class RLEDPlant:
         n = self.n
         if out is None:
             out = np.empty(self.nx)
-        b1, b2, vs, aligned = self._friction
-        net = plant_rate(float(t), x, u, self._pack.values, self._pack.bounds, n, self.electric, b1, b2, vs,
-                         aligned, out)
-        out[n:2 * n] = self.model.forward_dynamics(x[:n], x[n:2 * n], net)  # eq. 6
+        plant_rate(float(t), x, u, self._values, self._bounds, out)  # q̇, İ; the net torque in place of q̈
+        out[n:2 * n] = self.model.forward_dynamics(x[:n], x[n:2 * n], out[n:2 * n])  # eq. 6
         return out
 
     def limits_hit(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -264,7 +262,7 @@ class RLEDPlant:
 
 
 # the parts of RLEDPlant's pack, in its order
-_L, _R, _KM, _KV, _U_MAX, _I_MAX, _TD_W, _TD_S, _TD_C, _KD_W, _KD_S, _KD_C = range(12)
+_L, _R, _KM, _KV, _U_MAX, _I_MAX, _TD_W, _TD_S, _TD_C, _KD_W, _KD_S, _KD_C, _FRICTION = range(13)
 
 
 @law
@@ -276,12 +274,16 @@ def _disturbance_part(t, values, bounds, n, first):
 
 
 @law
-def plant_rate(t: float, x: np.ndarray, u: np.ndarray, values: np.ndarray, bounds: np.ndarray, n: int,
-               electric: bool, coulomb: float, viscous: float, smoothing: float, aligned: bool,
-               out: np.ndarray) -> np.ndarray:
+def plant_rate(t: float, x: np.ndarray, u: np.ndarray, values: np.ndarray, bounds: np.ndarray,
+               out: np.ndarray) -> None:
     """Everything of ẋ but the arm's acceleration: writes ``q̇`` and ``İ`` (eq. 9, with the
-    drive's voltage and current limits) into ``out`` and returns the net joint torque
-    ``τ − F(q̇) − T_d(t)`` of eq. 6 for the articulated-body algorithm."""
+    drive's voltage and current limits) into ``out``, and in place of ``q̈`` the net joint
+    torque ``τ − F(q̇) − T_d(t)`` of eq. 6 that the articulated-body algorithm turns into q̈.
+    The parameters are the parts of an :class:`RLEDPlant` pack (no motors: empty motor parts)."""
+    n = u.size
+    electric = part(values, bounds, _L).size > 0
+    friction = part(values, bounds, _FRICTION)
+    coulomb, viscous, smoothing, aligned = friction[0], friction[1], friction[2], friction[3] != 0.0
     v = x[n:2 * n]
     out[:n] = v
     td = _disturbance_part(t, values, bounds, n, _TD_W)
@@ -304,4 +306,4 @@ def plant_rate(t: float, x: np.ndarray, u: np.ndarray, values: np.ndarray, bound
         out[2 * n:] = di
     else:
         tau = u
-    return tau - friction_torque(v, coulomb, viscous, smoothing, aligned) - td
+    out[n:2 * n] = tau - friction_torque(v, coulomb, viscous, smoothing, aligned) - td

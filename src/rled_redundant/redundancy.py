@@ -15,7 +15,7 @@ from typing import Callable, Protocol
 import numpy as np
 
 from ._numba import law
-from ._products import cross3, dot, mm
+from ._products import cross3, dot, mm, mv
 from .exceptions import ParameterError, SingularConfigurationError
 
 __all__ = [
@@ -213,10 +213,16 @@ class LinearSubtask:
         object.__setattr__(self, "offset", b)
 
     def evaluate(self, model, q, v):
-        return self.matrix @ q + self.offset, self.matrix @ v
+        return linear_subtask(self.matrix, self.offset, np.asarray(q, dtype=float), np.asarray(v, dtype=float))
 
     def to_dict(self) -> dict:
         return {"kind": "linear", "label": self.label, "matrix": self.matrix.tolist(), "offset": self.offset.tolist()}
+
+
+@law
+def linear_subtask(matrix: np.ndarray, offset: np.ndarray, q: np.ndarray, v: np.ndarray):
+    """``(g, ġ) = (K q + b, K q̇)`` of :class:`LinearSubtask`."""
+    return mv(matrix, q) + offset, mv(matrix, v)
 
 
 class Case3Variant(enum.Enum):
@@ -244,16 +250,28 @@ class JointLimitAvoidance:
 
     def evaluate(self, model, q, v):
         lo, hi = model.lower_limits, model.upper_limits
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
+        if not self.applies_to(model):
             raise ParameterError(
                 "JointLimitAvoidance needs finite joint limits in the URDF for every joint; "
                 f"got lower {lo.tolist()} and upper {hi.tolist()}."
             )
-        scale = -self.gain / (q.size * (hi - lo) ** 2)
-        return scale * (q - 0.5 * (lo + hi)), scale * v
+        return joint_limit_subtask(lo, hi, float(self.gain), np.asarray(q, dtype=float), np.asarray(v, dtype=float))
+
+    @staticmethod
+    def applies_to(model) -> bool:
+        """Whether every joint of ``model`` has finite limits (the subtask needs them)."""
+        lo, hi = model.lower_limits, model.upper_limits
+        return bool(np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo))
 
     def to_dict(self) -> dict:
         return {"kind": "joint_limits", "gain": self.gain}
+
+
+@law
+def joint_limit_subtask(lower: np.ndarray, upper: np.ndarray, gain: float, q: np.ndarray, v: np.ndarray):
+    """``(g, ġ)`` of :class:`JointLimitAvoidance`: ``g = −k (q − q̄) / (n (q_max − q_min)²)``."""
+    scale = -gain / (q.size * (upper - lower) ** 2)
+    return scale * (q - 0.5 * (lower + upper)), scale * v
 
 
 @dataclass(frozen=True)

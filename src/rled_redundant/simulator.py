@@ -111,6 +111,7 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
         return out
 
     log = _Log(steps // options.log_every + 1, plant, controller)
+    bounds = float(options.max_joint_velocity), float(options.max_current), float(options.max_task_error)
     status = COMPLETED
     held = None
     last_progress = -1
@@ -125,7 +126,7 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
             out = held
         if step % options.log_every == 0:
             log.record(t, s, out)
-        reason = _divergence(s, nx, n, electric, out.signals, options)
+        reason = _divergence(s, nx, n, electric, out.signals, bounds, options)
         if reason:
             status = f"diverged at t = {t:.3f} s: {reason}"
             break
@@ -260,11 +261,9 @@ def _rk4_held(derivative, s, nx, t, dt, held, stage, k1, k2, k3, k4):
     s[nx:] = s[nx:] + dt * held.state_rate
 
 
-def _divergence(s, nx, n, electric, signals, options: SimulationOptions) -> str:
+def _divergence(s, nx, n, electric, signals, bounds, options: SimulationOptions) -> str:
     e = signals["e"] if signals is not None and "e" in signals else None
-    code, value = divergence_check(s, nx, n, electric, np.asarray(e, dtype=float) if e is not None else None,
-                                   float(options.max_joint_velocity), float(options.max_current),
-                                   float(options.max_task_error))
+    code, value = divergence_check(s, nx, n, electric, None if e is None else np.asarray(e, dtype=float), *bounds)
     if code == 0:
         return ""
     if code == 1:

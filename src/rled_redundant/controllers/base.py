@@ -16,6 +16,8 @@ from ..adaptation import Modifications, bound_rate, bound_regressor, delta_rate,
 from ..exceptions import ParameterError
 from ..model import RobotModel, TaskKind
 from ..rbf import RBFNetwork, gaussian_basis
+from ..redundancy import JointLimitAvoidance, LinearSubtask, NoSubtask, joint_limit_subtask, linear_subtask
+from ..reference import CircleReference, SinusoidReference, circle_sample, sinusoid_sample
 from .task_space import TaskTerms, eq29, network_input, network_input_dim, task_space_terms
 
 __all__ = ["StateLayout", "ControlOutput", "Controller", "TaskSpaceStage", "TaskSpaceGains", "SignalRow",
@@ -77,6 +79,9 @@ class SignalRow(Mapping):
 
     def __len__(self) -> int:
         return len(self.layout.shapes)
+
+    def __contains__(self, name) -> bool:
+        return name in self.layout.shapes
 
 
 @dataclass(slots=True)
@@ -162,13 +167,19 @@ class TaskSpaceStage:
 
     The proposed controller divides its output by K̂_m to get I_d; the baseline applies it
     as a torque. One implementation serves both.
+
+    Its :attr:`pack` holds the gains and the first network for the compiled laws and, for a
+    position task with a shipped reference (sinusoid, circle) or a shipped joint-space subtask
+    (none, linear, joint limits), their parameters, so that a fused controller step samples
+    and evaluates them itself, with their own laws (:func:`inlined_reference`,
+    :func:`inlined_subtask`); other references and subtasks are called from Python.
     """
 
     def __init__(self, known: RobotModel, reference, subtask, gains: TaskSpaceGains,
                  network: RBFNetwork, modifications: Modifications = Modifications()):
         self.known = known
-        self.reference = reference
-        self.subtask = subtask
+        self._reference = reference
+        self._subtask = subtask
         self.gains = gains.sized(known.m, known.n)
         self.network = network
         self.modifications = modifications
@@ -186,9 +197,33 @@ class TaskSpaceStage:
         self.pose = known.task is TaskKind.POSE
         self.bound_max = None if mods.bound_max is None else float(mods.bound_max)
         g = self.gains
+        self.reference_code, reference_parts = _inlined_reference_parts(reference, self.pose)
+        self.subtask_code, subtask_parts = _inlined_subtask_parts(subtask, known)
         self.parts = (g.alpha, g.K1, g.phi0, net.centers, net._inv_denominator, net.input_scale, net.input_offset,
-                      (g.gamma_W, g.gamma_phi, g.gamma_delta, mods.sigma_weights, mods.sigma_bounds, mods.delta_floor))
+                      (g.gamma_W, g.gamma_phi, g.gamma_delta, mods.sigma_weights, mods.sigma_bounds, mods.delta_floor),
+                      (self.reference_code, self.subtask_code), *reference_parts, *subtask_parts)
         self.pack = Pack(*self.parts)
+        self._samples: dict[float, tuple] = {}
+
+    @property
+    def reference(self):
+        """The desired trajectory (fixed at construction: the pack may hold its parameters)."""
+        return self._reference
+
+    @property
+    def subtask(self):
+        """The subtask (fixed at construction, as the reference)."""
+        return self._subtask
+
+    def reference_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``reference.sample(t)``, remembered for the last two instants: an RK4 step samples
+        at t, t + h/2 twice and t + h, the next step's first instant."""
+        sample = self._samples.get(t)
+        if sample is None:
+            if len(self._samples) > 1:
+                self._samples.pop(next(iter(self._samples)))
+            sample = self._samples[t] = self.reference.sample(t)
+        return sample
 
     def evaluate(self, t, q, v, W, phi, delta):
         """Return ``(force, dW, dphi, ddelta, terms, xi, rho)`` — eqs. 29, 35, 37 and δ̇ = −γδ."""
@@ -210,7 +245,61 @@ def task_signals(terms: TaskTerms) -> dict:
 
 
 # the parts of TaskSpaceStage.pack (the first parts of ProposedController's), in their order
-_ALPHA, _K1, _PHI0, _CENTERS, _INV_DENOMINATOR, _INPUT_SCALE, _INPUT_OFFSET, _STAGE_GAINS = range(8)
+(_ALPHA, _K1, _PHI0, _CENTERS, _INV_DENOMINATOR, _INPUT_SCALE, _INPUT_OFFSET, _STAGE_GAINS, _INLINED, _REFERENCE,
+ _SUBTASK) = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 13)
+STAGE_PARTS = 16  # four parts for the reference, three for the subtask
+
+# what the pack holds of the reference and the subtask (part _INLINED)
+_PYTHON, _SINUSOID, _CIRCLE = 0, 1, 2
+_NO_SUBTASK, _LINEAR, _JOINT_LIMITS = 1, 2, 3
+
+
+def _inlined_reference_parts(reference, pose: bool):
+    none = np.zeros(0)
+    if not pose and type(reference) is SinusoidReference:
+        r = reference
+        return _SINUSOID, (r.center, r.amplitude, r.frequency, r.phase)
+    if not pose and type(reference) is CircleReference:
+        r = reference
+        b = r.radius if r.radius2 is None else r.radius2
+        return _CIRCLE, (r.center, r._u, r._w, (r.radius, b, r.frequency, r.phase))
+    return _PYTHON, (none, none, none, none)
+
+
+def _inlined_subtask_parts(subtask, known):
+    none = np.zeros(0)
+    if type(subtask) is NoSubtask:
+        return _NO_SUBTASK, (none, none, none)
+    if type(subtask) is LinearSubtask and subtask.matrix.shape == (known.n, known.n):
+        return _LINEAR, (subtask.matrix, subtask.offset, none)
+    if type(subtask) is JointLimitAvoidance and subtask.applies_to(known):
+        return _JOINT_LIMITS, (known.lower_limits, known.upper_limits, (subtask.gain,))
+    return _PYTHON, (none, none, none)
+
+
+@law
+def inlined_reference(t, values, bounds):
+    """``(z_d, ż_d, z̈_d)`` at t of the reference a stage pack holds (reference code ≠ 0)."""
+    if part(values, bounds, _INLINED)[0] == _SINUSOID:
+        return sinusoid_sample(t, part(values, bounds, _REFERENCE), part(values, bounds, _REFERENCE + 1),
+                               part(values, bounds, _REFERENCE + 2), part(values, bounds, _REFERENCE + 3))
+    c = part(values, bounds, _REFERENCE + 3)
+    return circle_sample(t, part(values, bounds, _REFERENCE), part(values, bounds, _REFERENCE + 1),
+                         part(values, bounds, _REFERENCE + 2), c[0], c[1], c[2], c[3])
+
+
+@law
+def inlined_subtask(q, v, values, bounds):
+    """``(g, ġ)`` of the subtask a stage pack holds (subtask code ≠ 0)."""
+    code = part(values, bounds, _INLINED)[1]
+    n = q.size
+    if code == _NO_SUBTASK:
+        zero = np.zeros(n)
+        return zero, zero
+    if code == _LINEAR:
+        return linear_subtask(part(values, bounds, _SUBTASK).reshape((n, n)), part(values, bounds, _SUBTASK + 1), q, v)
+    return joint_limit_subtask(part(values, bounds, _SUBTASK), part(values, bounds, _SUBTASK + 1),
+                               part(values, bounds, _SUBTASK + 2)[0], q, v)
 
 
 @law

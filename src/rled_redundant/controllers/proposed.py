@@ -37,10 +37,12 @@ from ..model import ModelTerms, RobotModel
 from ..motors import MotorParameters
 from ..rbf import RBFNetwork, gaussian_basis
 from .base import (
-    _ALPHA, _INV_DENOMINATOR, _STAGE_GAINS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains, TaskSpaceStage,
-    network_parts, task_space_rates,
+    _ALPHA, _INV_DENOMINATOR, _STAGE_GAINS, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains,
+    TaskSpaceStage, inlined_reference, inlined_subtask, network_parts, task_space_rates,
 )
-from .task_space import _pose_errors, checked, network_input_law, task_errors, task_space_law
+from ..exceptions import SingularConfigurationError
+from ..redundancy import _singular_message, manipulability
+from .task_space import _pose_errors, network_input_law, task_errors, task_space_law
 
 __all__ = ["CurrentFeedforward", "CurrentLoopGains", "ProposedController"]
 
@@ -135,7 +137,12 @@ class ProposedController:
                          km.inductance, cg.psi0, current_network.centers, current_network._inv_denominator,
                          current_network.input_scale, current_network.input_offset,
                          (cg.gamma_W1, cg.gamma_psi, cg.gamma_delta1, modifications.delta1_floor, filter_time_constant))
-        self._no_rate = np.zeros(0)
+        self._feedforward = _FEEDFORWARD[self.feedforward]
+        self._sizes = (n + self.layout.size, n + self.layout.size + self.signal_layout.size)
+        self._lyapunov_slices = tuple(self.signal_layout.slices[k] for k in ("e", "r", "e1"))
+        g = self.stage.gains
+        self._lyapunov_gains = np.array([g.gamma_W, current_gains.gamma_W1, g.gamma_phi, current_gains.gamma_psi,
+                                         g.gamma_delta, current_gains.gamma_delta1], dtype=float)
 
     def initial_state(self, t: float = 0.0, q=None, v=None, current=None) -> np.ndarray:
         """(Ŵ, Ŵ₁, φ̂, ψ̂, δ, δ₁)(0); the command filter, if any, starts at I_d(0) when the
@@ -155,27 +162,32 @@ class ProposedController:
         """Eqs. 29 and 33 with the rates of eqs. 35–38: one call into :func:`proposed_step`."""
         stage = self.stage
         known = stage.known
-        Id_rate = self._no_rate
-        if self.feedforward is CurrentFeedforward.MODEL:
+        Id_rate = None
+        if self._feedforward == _MODEL:
             L = self.layout
             W, phi, delta = L.view(zc, "W"), L.view(zc, "phi"), L.view(zc, "delta")
             _, dW, dphi, ddelta, *_ = stage.evaluate(t, q, v, W, phi, delta)
             Id_rate = self._desired_current_rate(t, q, v, current, W, phi, delta, dW, dphi, ddelta)
-        M, C, G, J, Jdot, tip = known.task_and_dynamics(q, v)
-        zd, dzd, ddzd = stage.reference.sample(t)
-        g, gdot = stage.subtask.evaluate(known, q, v)
+        M, C, G, J6, Jdot6, tip = known.frame_dynamics(q, v)
+        samples = None if stage.reference_code else np.stack(stage.reference_at(t))
+        g, gdot = (None, None) if stage.subtask_code else stage.subtask.evaluate(known, q, v)
         if stage.pose:
-            mt = ModelTerms(z=tip.translation.copy(), rotation=tip.rotation, J=J, Jdot=Jdot)
-            z, e, edot, e_rate = _pose_errors(mt, stage.reference, zd, dzd, J, v)
+            mt = ModelTerms(z=tip.translation.copy(), rotation=tip.rotation, J=J6, Jdot=Jdot6)
+            z, *errors = _pose_errors(mt, stage.reference, samples[0], samples[1], J6, v)
+            errors = np.stack(errors)
         else:
-            z, e, edot, e_rate = tip.translation, None, None, None
-        n, nz = known.n, self.layout.size
-        out = np.empty(n + nz + (self.signal_layout.size if want_signals else 0))
-        checked(proposed_step, J, J, Jdot, M, C, G, z, e, edot, e_rate, zd, dzd, ddzd, g, gdot, q, v, current, zc,
-                self.pack.values, self.pack.bounds, stage.bound_max, _FEEDFORWARD[self.feedforward], Id_rate,
-                want_signals, out)
-        signals = SignalRow(out[n + nz:], self.signal_layout) if want_signals else None
-        return ControlOutput(out[:n], out[n:n + nz], signals)
+            z, errors = tip.translation, None
+        out = np.empty(self._sizes[want_signals])
+        try:
+            regular = proposed_step(float(t), J6, Jdot6, M, C, G, z, errors, samples, g, gdot, q, v, current, zc,
+                                    self.pack.values, self.pack.bounds, stage.bound_max, self._feedforward, Id_rate,
+                                    want_signals, out)
+        except np.linalg.LinAlgError:
+            regular = False
+        if not regular:
+            raise SingularConfigurationError(_singular_message(manipulability(J6[known.task.rows])))
+        n, end = known.n, self._sizes[0]
+        return ControlOutput(out[:n], out[n:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
 
     def _desired_current_rate(self, t, q, v, current, W, phi, delta, dW, dphi, ddelta):
         """İ_d along the known model's prediction, by a central difference of eq. 29."""
@@ -188,13 +200,13 @@ class ProposedController:
     def lyapunov(self, signals, M: np.ndarray, inductance: np.ndarray, zc: np.ndarray) -> float:
         """E of eq. 39 with the ideal weights and bounds taken as zero (they are unknown):
         ½eᵀe + ½rᵀMr + ½e₁ᵀLe₁ + ½‖Ŵ‖²/γ_W + ½‖Ŵ₁‖²/γ_W1 + ½‖φ̂‖²/γ_φ + ½‖ψ̂‖²/γ_ψ + δ/γ + δ₁/γ₁."""
-        L, g, cg = self.layout, self.stage.gains, self.current_gains
-        return lyapunov_function(
-            signals["e"], signals["r"], signals["e1"], M, np.asarray(inductance, dtype=float),
-            np.ravel(L.view(zc, "W")), np.ravel(L.view(zc, "W1")), L.view(zc, "phi"), L.view(zc, "psi"),
-            float(L.view(zc, "delta")), float(L.view(zc, "delta1")),
-            float(g.gamma_W), float(cg.gamma_W1), float(g.gamma_phi), float(cg.gamma_psi),
-            float(g.gamma_delta), float(cg.gamma_delta1))
+        if isinstance(signals, SignalRow):
+            values, (se, sr, se1) = signals.values, self._lyapunov_slices
+            e, r, e1 = values[se], values[sr], values[se1]
+        else:
+            e, r, e1 = signals["e"], signals["r"], signals["e1"]
+        return lyapunov_function(e, r, e1, M, np.asarray(inductance, dtype=float), zc, self.stage.network.nodes,
+                                 self.current_network.nodes, self._lyapunov_gains)
 
     def to_dict(self) -> dict:
         return {"kind": "proposed", **self.stage.to_dict(), "current_gains": self.current_gains.to_dict(),
@@ -202,11 +214,12 @@ class ProposedController:
                 "feedforward": self.feedforward.value, "filter_time_constant": self.filter_time_constant}
 
 
-_FEEDFORWARD = {CurrentFeedforward.NONE: 0, CurrentFeedforward.MODEL: 1, CurrentFeedforward.FILTER: 2}
+_NONE, _MODEL, _FILTER = 0, 1, 2
+_FEEDFORWARD = {CurrentFeedforward.NONE: _NONE, CurrentFeedforward.MODEL: _MODEL, CurrentFeedforward.FILTER: _FILTER}
 
 # the parts of ProposedController.pack after the TaskSpaceStage's, in their order
 (_KM, _KD1, _R, _KV, _L, _PSI0, _CENTERS1, _INV_DENOMINATOR1, _INPUT_SCALE1, _INPUT_OFFSET1,
- _CURRENT_GAINS) = range(_STAGE_GAINS + 1, _STAGE_GAINS + 12)
+ _CURRENT_GAINS) = range(STAGE_PARTS, STAGE_PARTS + 11)
 
 
 @law
@@ -236,14 +249,30 @@ def current_loop_law(I_d, current, q, v, r, W1, psi, delta1, Id_rate, values, bo
 
 
 @law
-def proposed_step(J, Jdot, M, C, G, z, e_given, edot_given, e_rate_given, zd, dzd, ddzd, g, gdot, q, v, current,
-                  zc, values, bounds, bound_max, feedforward, Id_rate_model, want_signals, out):
-    """One evaluation of :class:`ProposedController`: from the known model's terms, the
-    reference and the subtask at one instant, write ``[U, ż_c, signals]`` into ``out`` (the
-    signals in the order of its ``signal_layout``, if wanted); return whether J Jᵀ was
-    regular. Position tasks pass ``e_given = None`` (the errors come from ``z``, the tip
-    position); the pose task passes its errors (``_pose_errors``)."""
-    m, n = J.shape
+def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, q, v, current, zc, values, bounds,
+                  bound_max, feedforward, Id_rate_model, want_signals, out):
+    """One evaluation of :class:`ProposedController` at t: from the known model's terms (J6,
+    J̇6: the tip's 6-D frame Jacobian and its rate, of which the task takes the first m
+    rows), write ``[U, ż_c, signals]`` into ``out`` (the signals in the order of its
+    ``signal_layout``, if wanted); return whether J Jᵀ was regular.
+
+    The reference and the subtask come from the pack (``samples``, ``g_given`` None) or,
+    evaluated in Python, from ``samples`` (rows z_d, ż_d, z̈_d) and ``g_given``,
+    ``gdot_given`` (see :class:`TaskSpaceStage`). Position tasks pass ``errors = None`` (the
+    errors come from ``z``, the tip position); the pose task passes the rows
+    ``[e, ė, de/dt]`` of ``_pose_errors``. ``Id_rate_model`` is İ̂_d for the MODEL
+    feedforward, else None."""
+    m = part(values, bounds, _ALPHA).size
+    J, Jdot = J6[:m], Jdot6[:m]
+    n = J.shape[1]
+    if samples is None:
+        zd, dzd, ddzd = inlined_reference(t, values, bounds)
+    else:
+        zd, dzd, ddzd = samples[0], samples[1], samples[2]
+    if g_given is None:
+        g, gdot = inlined_subtask(q, v, values, bounds)
+    else:
+        g, gdot = g_given, gdot_given
     gains = part(values, bounds, _STAGE_GAINS)
     sigma_weights, sigma_bounds = gains[3], gains[4]
     N = part(values, bounds, _INV_DENOMINATOR).size
@@ -252,24 +281,26 @@ def proposed_step(J, Jdot, M, C, G, z, e_given, edot_given, e_rate_given, zd, dz
     W1 = zc[N * n:(N + N1) * n].reshape((N1, n))
     k = (N + N1) * n
     phi, psi, delta, delta1 = zc[k:k + 4], zc[k + 4:k + 6], zc[k + 6], zc[k + 7]
-    if e_given is None:
+    if errors is None:
         z_task = z[:m]
         e, edot = task_errors(z_task, zd, dzd, J, v)
         e_rate = edot
     else:
-        z_task, e, edot, e_rate = z, e_given, edot_given, e_rate_given
+        z_task, e, edot, e_rate = z, errors[0], errors[1], errors[2]
     Jp, vr, vr_dot, r, eN, X, regular = task_space_law(J, Jdot, M, C, G, e, e_rate, dzd, ddzd, g, gdot,
                                                        part(values, bounds, _ALPHA), v)
     force, dW, dphi, ddelta, xi, rho, nn = task_space_rates(
         X, J, e, r, network_input_law(ddzd, dzd, zd, edot, q, v, g, gdot), v, W, phi, delta, values, bounds, bound_max)
     I_d = force / part(values, bounds, _KM)                                    # eq. 29: K̂_m I_d = …
-    if feedforward == 2:  # the command filter: ζ̇ = İ̂_d = (I_d − ζ)/τ
+    if feedforward == _FILTER:  # the command filter: ζ̇ = İ̂_d = (I_d − ζ)/τ
         Id_rate = (I_d - zc[k + 8:k + 8 + n]) / part(values, bounds, _CURRENT_GAINS)[4]
+    elif Id_rate_model is None:
+        Id_rate = np.zeros(n)  # no feedforward: not used
     else:
         Id_rate = Id_rate_model
     U, dW1, dpsi, ddelta1, e1, xi1, rho1, nn1 = current_loop_law(
         I_d, current, q, v, r, W1, psi, delta1, Id_rate, values, bounds, bound_max, sigma_weights, sigma_bounds,
-        feedforward != 0)
+        feedforward != _NONE)
     out[:n] = U
     rate = out[n:]
     rate[:N * n] = dW.ravel()
@@ -278,10 +309,10 @@ def proposed_step(J, Jdot, M, C, G, z, e_given, edot_given, e_rate_given, zd, dz
     rate[k + 4:k + 6] = dpsi
     rate[k + 6] = ddelta
     rate[k + 7] = ddelta1
-    if feedforward == 2:
+    if feedforward == _FILTER:
         rate[k + 8:k + 8 + n] = Id_rate
     if want_signals:  # in the order of ProposedController.signal_layout
-        j = n + k + 8 + (n if feedforward == 2 else 0)
+        j = n + k + 8 + (n if feedforward == _FILTER else 0)
         j = _put(out, j, z_task)
         j = _put(out, j, zd)
         j = _put(out, j, e)
@@ -310,9 +341,14 @@ def _put(out, j, x):
 
 
 @law
-def lyapunov_function(e, r, e1, M, inductance, W, W1, phi, psi, delta, delta1,
-                      gamma_W, gamma_W1, gamma_phi, gamma_psi, gamma_delta, gamma_delta1):
-    """E of eq. 39 (see :meth:`ProposedController.lyapunov`); W, W1 flattened."""
+def lyapunov_function(e, r, e1, M, inductance, zc, N, N1, gains):
+    """E of eq. 39 (see :meth:`ProposedController.lyapunov`) for the controller state zc
+    (N, N1 nodes) and ``gains = [γ_W, γ_W1, γ_φ, γ_ψ, γ, γ₁]``."""
+    n = e1.size
+    k = (N + N1) * n
+    W, W1, phi, psi, delta, delta1 = zc[:N * n], zc[N * n:k], zc[k:k + 4], zc[k + 4:k + 6], zc[k + 6], zc[k + 7]
+    gamma_W, gamma_W1, gamma_phi, gamma_psi, gamma_delta, gamma_delta1 = (
+        gains[0], gains[1], gains[2], gains[3], gains[4], gains[5])
     value = 0.5 * (dot(e, e) + dot(vm(r, M), r) + dot(e1, inductance * e1))
     if gamma_W > 0:
         value += 0.5 * dot(W, W) / gamma_W
