@@ -176,6 +176,9 @@ def test_evaluate_reads_the_jacobians_the_coriolis_pass_leaves(kinematic_model, 
         np.testing.assert_array_equal(terms.Jdot, Jdot)
         np.testing.assert_array_equal(terms.z, data.oMf[m.tip_id].translation[: min(m.m, 3)])
         np.testing.assert_array_equal(terms.M, terms.M.T)
+        m.frame_dynamics(q, v)  # and its joint Jacobians are computeJointJacobians' (the manipulability gradient's)
+        pin.computeJointJacobians(m.model, data, q)
+        np.testing.assert_array_equal(m.joint_jacobians(), data.J)
 
 
 def test_jacobian_derivatives_match_finite_differences(kinematic_model, rng):

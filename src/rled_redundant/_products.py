@@ -25,7 +25,7 @@ from numba.extending import intrinsic
 
 from ._numba import law
 
-__all__ = ["fma", "mm", "mv", "vm", "dot", "cross3"]
+__all__ = ["fma", "mm", "mv", "vm", "dot", "cross3", "cross_into"]
 
 
 @intrinsic
@@ -120,3 +120,15 @@ def mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a × b`` of two 3-vectors, rounded as ``numpy.cross`` rounds it."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@law
+def cross_into(out: np.ndarray, a: np.ndarray, b: np.ndarray, add: bool = False) -> None:
+    """``out = a × b`` (``out += a × b`` with ``add``) of 3-vectors, rounded as :func:`cross3`."""
+    c0, c1, c2 = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+    if add:
+        out[0] += c0
+        out[1] += c1
+        out[2] += c2
+    else:
+        out[0], out[1], out[2] = c0, c1, c2

@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._numba import law
-from ._products import cross3
+from ._products import cross_into
 from .exceptions import (
     FrameNotFoundError,
     MalformedUrdfError,
@@ -358,8 +358,20 @@ class RobotModel:
         model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
         placement = pin.updateFramePlacement(model, data, self.tip_id)
-        return chain_jacobian_derivatives(data.J, placement.translation, np.asarray(v, dtype=float), self._revolute,
-                                          self._strict_ancestor, self._in_support, self._rows.stop)
+        return chain_jacobian_derivatives(data.J, placement.translation, np.asarray(v, dtype=float),
+                                          *self.chain_structure(), self._rows.stop)
+
+    def chain_structure(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(revolute, ancestor, in_support)`` for :func:`chain_jacobian_derivatives`: which
+        joints are revolute, ``ancestor[k, j]`` whether joint k moves joint j's frame, and
+        whether each joint moves the tip (as 0/1)."""
+        return self._revolute, self._strict_ancestor, self._in_support
+
+    def joint_jacobians(self) -> np.ndarray:
+        """The world-frame joint Jacobians (6×n) of the configuration of the last
+        :meth:`frame_dynamics` (or :meth:`evaluate`): a view into Pinocchio's data, which the
+        next call overwrites. :func:`chain_jacobian_derivatives` takes them."""
+        return self.data.J
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         M = pin.crba(self.model, self.data, q)  # a new array
@@ -442,7 +454,8 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
     any point ``o`` of the axis; we take ``o = a × (o × a)``, the point nearest the world
     origin (J and its derivatives do not depend on the choice). A prismatic joint's column
     is ``(a, 0)``. ``D[j, k] = ∂(·)_j/∂q_k``; ``ancestor[k, j]``: joint k moves joint j's
-    frame; ``in_support[j]``: joint j moves the tip.
+    frame; ``in_support[j]``: joint j moves the tip. (Cross products go into preallocated
+    rows: a small array costs more to allocate than to compute.)
     """
     n = v.size
     a = np.empty((n, 3))
@@ -450,21 +463,28 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
     for j in range(n):
         if revolute[j]:
             a[j] = Jw[3:6, j]
-            o[j] = cross3(a[j], Jw[0:3, j])
+            cross_into(o[j], a[j], Jw[0:3, j])
         else:
             a[j] = Jw[0:3, j]
+    r = p - o  # p − o_j
+    d = np.empty(3)
     # first derivatives of the axes, axis points and tip: ∂a_j/∂q_k = a_k × a_j, ∂x/∂q_k = a_k × (x − o_k)
     Da = np.zeros((n, n, 3))
     Do = np.zeros((n, n, 3))
     Dp = np.zeros((n, 3))  # J_v columns
     for k in range(n):
         if in_support[k]:
-            Dp[k] = cross3(a[k], p - o[k]) if revolute[k] else a[k]
+            if revolute[k]:
+                cross_into(Dp[k], a[k], r[k])
+            else:
+                Dp[k] = a[k]
         for j in range(n):
             if ancestor[k, j]:
                 if revolute[k]:
-                    Da[j, k] = cross3(a[k], a[j])
-                    Do[j, k] = cross3(a[k], o[j] - o[k])
+                    cross_into(Da[j, k], a[k], a[j])
+                    for x in range(3):
+                        d[x] = o[j, x] - o[k, x]
+                    cross_into(Do[j, k], a[k], d)
                 else:
                     Do[j, k] = a[k]
     # their time rates along q̇
@@ -472,46 +492,70 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
     od = np.zeros((n, 3))
     pd = np.zeros(3)
     for k in range(n):
-        pd += Dp[k] * v[k]
-        for j in range(n):
-            ad[j] += Da[j, k] * v[k]
-            od[j] += Do[j, k] * v[k]
+        for x in range(3):
+            pd[x] += Dp[k, x] * v[k]
+            for j in range(n):
+                ad[j, x] += Da[j, k, x] * v[k]
+                od[j, x] += Do[j, k, x] * v[k]
+    rd = pd - od  # d(p − o_j)/dt
     Dad = np.zeros((n, n, 3))
     Dod = np.zeros((n, n, 3))
     Dpd = np.zeros((n, 3))
     for k in range(n):
         if in_support[k]:
-            Dpd[k] = cross3(ad[k], p - o[k]) + cross3(a[k], pd - od[k]) if revolute[k] else ad[k]
+            if revolute[k]:
+                cross_into(Dpd[k], ad[k], r[k])
+                cross_into(Dpd[k], a[k], rd[k], True)
+            else:
+                Dpd[k] = ad[k]
         for j in range(n):
             if ancestor[k, j]:
                 if revolute[k]:
-                    Dad[j, k] = cross3(ad[k], a[j]) + cross3(a[k], ad[j])
-                    Dod[j, k] = cross3(ad[k], o[j] - o[k]) + cross3(a[k], od[j] - od[k])
+                    cross_into(Dad[j, k], ad[k], a[j])
+                    cross_into(Dad[j, k], a[k], ad[j], True)
+                    for x in range(3):
+                        d[x] = o[j, x] - o[k, x]
+                    cross_into(Dod[j, k], ad[k], d)
+                    for x in range(3):
+                        d[x] = od[j, x] - od[k, x]
+                    cross_into(Dod[j, k], a[k], d, True)
                 else:
                     Dod[j, k] = ad[k]
     # H[:, j, k] = ∂(column j of J)/∂q_k, columns a_j × (p − o_j) and a_j (revolute), a_j and 0 (prismatic)
     H = np.zeros((6, n, n))
     Hd = np.zeros((6, n, n))
     J = np.zeros((6, n))
+    rel = np.empty(3)
+    reld = np.empty(3)
+    h = np.empty(3)
     for j in range(n):
         if not in_support[j]:
             continue  # the column of a joint that does not move the tip is zero
-        J[0:3, j] = Dp[j]
-        if revolute[j]:
-            J[3:6, j] = a[j]
-        r = p - o[j]
-        rd = pd - od[j]
+        for x in range(3):
+            J[x, j] = Dp[j, x]
+            if revolute[j]:
+                J[3 + x, j] = a[j, x]
         for k in range(n):
             if revolute[j]:
-                rel = Dp[k] - Do[j, k]  # ∂(p − o_j)/∂q_k
-                reld = Dpd[k] - Dod[j, k]
-                H[0:3, j, k] = cross3(Da[j, k], r) + cross3(a[j], rel)
-                Hd[0:3, j, k] = cross3(Dad[j, k], r) + cross3(Da[j, k], rd) + cross3(ad[j], rel) + cross3(a[j], reld)
-                H[3:6, j, k] = Da[j, k]
-                Hd[3:6, j, k] = Dad[j, k]
+                for x in range(3):
+                    rel[x] = Dp[k, x] - Do[j, k, x]  # ∂(p − o_j)/∂q_k
+                    reld[x] = Dpd[k, x] - Dod[j, k, x]
+                cross_into(h, Da[j, k], r[j])
+                cross_into(h, a[j], rel, True)
+                for x in range(3):
+                    H[x, j, k] = h[x]
+                    H[3 + x, j, k] = Da[j, k, x]
+                cross_into(h, Dad[j, k], r[j])
+                cross_into(h, Da[j, k], rd[j], True)
+                cross_into(h, ad[j], rel, True)
+                cross_into(h, a[j], reld, True)
+                for x in range(3):
+                    Hd[x, j, k] = h[x]
+                    Hd[3 + x, j, k] = Dad[j, k, x]
             else:
-                H[0:3, j, k] = Da[j, k]
-                Hd[0:3, j, k] = Dad[j, k]
+                for x in range(3):
+                    H[x, j, k] = Da[j, k, x]
+                    Hd[x, j, k] = Dad[j, k, x]
     return J[:rows].copy(), H[:rows].copy(), Hd[:rows].copy()
 
 

@@ -14,9 +14,12 @@ from .._numba import Pack, law, part
 from .._products import dot, mv
 from ..adaptation import Modifications, bound_rate, bound_regressor, delta_rate, weight_rate
 from ..exceptions import ParameterError
-from ..model import RobotModel, TaskKind
+from ..model import RobotModel, TaskKind, chain_jacobian_derivatives
 from ..rbf import RBFNetwork, gaussian_basis
-from ..redundancy import JointLimitAvoidance, LinearSubtask, NoSubtask, joint_limit_subtask, linear_subtask
+from ..redundancy import (
+    MANIPULABILITY_FLOOR, JointLimitAvoidance, LinearSubtask, ManipulabilityGradient, NoSubtask, joint_limit_subtask,
+    linear_subtask, manipulability_gradient,
+)
 from ..reference import CircleReference, SinusoidReference, circle_sample, sinusoid_sample
 from .task_space import TaskTerms, eq29, network_input, network_input_dim, task_space_terms
 
@@ -170,9 +173,11 @@ class TaskSpaceStage:
 
     Its :attr:`pack` holds the gains and the first network for the compiled laws and, for a
     position task with a shipped reference (sinusoid, circle) or a shipped joint-space subtask
-    (none, linear, joint limits), their parameters, so that a fused controller step samples
-    and evaluates them itself, with their own laws (:func:`inlined_reference`,
-    :func:`inlined_subtask`); other references and subtasks are called from Python.
+    (none, linear, joint limits, the manipulability gradient), their parameters, so that a
+    fused controller step samples and evaluates them itself, with their own laws
+    (:func:`inlined_reference`, :func:`inlined_subtask`; the manipulability gradient from
+    the joint Jacobians the model's dynamics pass leaves); other references and subtasks
+    are called from Python.
     """
 
     def __init__(self, known: RobotModel, reference, subtask, gains: TaskSpaceGains,
@@ -247,11 +252,11 @@ def task_signals(terms: TaskTerms) -> dict:
 # the parts of TaskSpaceStage.pack (the first parts of ProposedController's), in their order
 (_ALPHA, _K1, _PHI0, _CENTERS, _INV_DENOMINATOR, _INPUT_SCALE, _INPUT_OFFSET, _STAGE_GAINS, _INLINED, _REFERENCE,
  _SUBTASK) = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 13)
-STAGE_PARTS = 16  # four parts for the reference, three for the subtask
+STAGE_PARTS = 17  # four parts for the reference, four for the subtask
 
 # what the pack holds of the reference and the subtask (part _INLINED)
 _PYTHON, _SINUSOID, _CIRCLE = 0, 1, 2
-_NO_SUBTASK, _LINEAR, _JOINT_LIMITS = 1, 2, 3
+_NO_SUBTASK, _LINEAR, _JOINT_LIMITS, _MANIPULABILITY = 1, 2, 3, 4
 
 
 def _inlined_reference_parts(reference, pose: bool):
@@ -269,12 +274,14 @@ def _inlined_reference_parts(reference, pose: bool):
 def _inlined_subtask_parts(subtask, known):
     none = np.zeros(0)
     if type(subtask) is NoSubtask:
-        return _NO_SUBTASK, (none, none, none)
+        return _NO_SUBTASK, (none, none, none, none)
     if type(subtask) is LinearSubtask and subtask.matrix.shape == (known.n, known.n):
-        return _LINEAR, (subtask.matrix, subtask.offset, none)
+        return _LINEAR, (subtask.matrix, subtask.offset, none, none)
     if type(subtask) is JointLimitAvoidance and subtask.applies_to(known):
-        return _JOINT_LIMITS, (known.lower_limits, known.upper_limits, (subtask.gain,))
-    return _PYTHON, (none, none, none)
+        return _JOINT_LIMITS, (known.lower_limits, known.upper_limits, (subtask.gain,), none)
+    if type(subtask) is ManipulabilityGradient:
+        return _MANIPULABILITY, ((subtask.gain,), *known.chain_structure())
+    return _PYTHON, (none, none, none, none)
 
 
 @law
@@ -289,17 +296,28 @@ def inlined_reference(t, values, bounds):
 
 
 @law
-def inlined_subtask(q, v, values, bounds):
-    """``(g, ġ)`` of the subtask a stage pack holds (subtask code ≠ 0)."""
-    code = part(values, bounds, _INLINED)[1]
+def inlined_subtask(q, v, values, bounds, joint_jacobians, tip):
+    """``(g, ġ, det(J Jᵀ))`` of the subtask a stage pack holds (subtask code ≠ 0); the
+    manipulability gradient (``joint_jacobians`` not None: the model's world joint
+    Jacobians, ``tip`` the tip position) is undefined when det ≤ MANIPULABILITY_FLOOR."""
     n = q.size
+    if joint_jacobians is not None:
+        rows = part(values, bounds, _ALPHA).size
+        J, H, Hd = chain_jacobian_derivatives(joint_jacobians, tip, v, part(values, bounds, _SUBTASK + 1),
+                                              part(values, bounds, _SUBTASK + 2).reshape((n, n)),
+                                              part(values, bounds, _SUBTASK + 3), rows)
+        return manipulability_gradient(J, H, Hd, v, part(values, bounds, _SUBTASK)[0])
+    code = part(values, bounds, _INLINED)[1]
     if code == _NO_SUBTASK:
         zero = np.zeros(n)
-        return zero, zero
+        return zero, zero, np.inf
     if code == _LINEAR:
-        return linear_subtask(part(values, bounds, _SUBTASK).reshape((n, n)), part(values, bounds, _SUBTASK + 1), q, v)
-    return joint_limit_subtask(part(values, bounds, _SUBTASK), part(values, bounds, _SUBTASK + 1),
-                               part(values, bounds, _SUBTASK + 2)[0], q, v)
+        g, gdot = linear_subtask(part(values, bounds, _SUBTASK).reshape((n, n)), part(values, bounds, _SUBTASK + 1),
+                                 q, v)
+        return g, gdot, np.inf
+    g, gdot = joint_limit_subtask(part(values, bounds, _SUBTASK), part(values, bounds, _SUBTASK + 1),
+                                  part(values, bounds, _SUBTASK + 2)[0], q, v)
+    return g, gdot, np.inf
 
 
 @law

@@ -38,10 +38,10 @@ from ..motors import MotorParameters
 from ..rbf import RBFNetwork, gaussian_basis
 from .base import (
     _ALPHA, _INV_DENOMINATOR, _STAGE_GAINS, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains,
-    TaskSpaceStage, inlined_reference, inlined_subtask, network_parts, task_space_rates,
+    TaskSpaceStage, _MANIPULABILITY, inlined_reference, inlined_subtask, network_parts, task_space_rates,
 )
 from ..exceptions import SingularConfigurationError
-from ..redundancy import _singular_message, manipulability
+from ..redundancy import MANIPULABILITY_FLOOR, _singular_message, manipulability
 from .task_space import _pose_errors, network_input_law, task_errors, task_space_law
 
 __all__ = ["CurrentFeedforward", "CurrentLoopGains", "ProposedController"]
@@ -177,15 +177,21 @@ class ProposedController:
             errors = np.stack(errors)
         else:
             z, errors = tip.translation, None
+        Jw = known.joint_jacobians() if stage.subtask_code == _MANIPULABILITY else None
         out = np.empty(self._sizes[want_signals])
         try:
-            regular = proposed_step(float(t), J6, Jdot6, M, C, G, z, errors, samples, g, gdot, q, v, current, zc,
-                                    self.pack.values, self.pack.bounds, stage.bound_max, self._feedforward, Id_rate,
-                                    want_signals, out)
+            status = proposed_step(float(t), J6, Jdot6, M, C, G, z, errors, samples, g, gdot, Jw, q, v, current, zc,
+                                   self.pack.values, self.pack.bounds, stage.bound_max, self._feedforward, Id_rate,
+                                   want_signals, out)
         except np.linalg.LinAlgError:
-            regular = False
-        if not regular:
-            raise SingularConfigurationError(_singular_message(manipulability(J6[known.task.rows])))
+            status = _SINGULAR
+        if status:
+            det = manipulability(J6[known.task.rows])
+            if status == _SINGULAR:
+                raise SingularConfigurationError(_singular_message(det))
+            raise SingularConfigurationError(
+                f"det(J Jᵀ) = {det:.3g} at q = {q}: the arm is at a singularity, the manipulability "
+                f"gradient is undefined there. Start from a configuration away from it.")
         n, end = known.n, self._sizes[0]
         return ControlOutput(out[:n], out[n:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
 
@@ -215,6 +221,7 @@ class ProposedController:
 
 
 _NONE, _MODEL, _FILTER = 0, 1, 2
+_REGULAR, _SINGULAR, _SINGULAR_GRADIENT = 0, 1, 2  # what proposed_step returns
 _FEEDFORWARD = {CurrentFeedforward.NONE: _NONE, CurrentFeedforward.MODEL: _MODEL, CurrentFeedforward.FILTER: _FILTER}
 
 # the parts of ProposedController.pack after the TaskSpaceStage's, in their order
@@ -249,16 +256,18 @@ def current_loop_law(I_d, current, q, v, r, W1, psi, delta1, Id_rate, values, bo
 
 
 @law
-def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, q, v, current, zc, values, bounds,
-                  bound_max, feedforward, Id_rate_model, want_signals, out):
+def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, current, zc,
+                  values, bounds, bound_max, feedforward, Id_rate_model, want_signals, out):
     """One evaluation of :class:`ProposedController` at t: from the known model's terms (J6,
     J̇6: the tip's 6-D frame Jacobian and its rate, of which the task takes the first m
     rows), write ``[U, ż_c, signals]`` into ``out`` (the signals in the order of its
-    ``signal_layout``, if wanted); return whether J Jᵀ was regular.
+    ``signal_layout``, if wanted); return _REGULAR, or _SINGULAR (J Jᵀ) or
+    _SINGULAR_GRADIENT (the manipulability gradient is undefined), with ``out`` unfinished.
 
     The reference and the subtask come from the pack (``samples``, ``g_given`` None) or,
     evaluated in Python, from ``samples`` (rows z_d, ż_d, z̈_d) and ``g_given``,
-    ``gdot_given`` (see :class:`TaskSpaceStage`). Position tasks pass ``errors = None`` (the
+    ``gdot_given`` (see :class:`TaskSpaceStage`); the manipulability gradient takes the
+    model's world ``joint_jacobians`` (None for other subtasks). Position tasks pass ``errors = None`` (the
     errors come from ``z``, the tip position); the pose task passes the rows
     ``[e, ė, de/dt]`` of ``_pose_errors``. ``Id_rate_model`` is İ̂_d for the MODEL
     feedforward, else None."""
@@ -270,7 +279,9 @@ def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given
     else:
         zd, dzd, ddzd = samples[0], samples[1], samples[2]
     if g_given is None:
-        g, gdot = inlined_subtask(q, v, values, bounds)
+        g, gdot, det = inlined_subtask(q, v, values, bounds, joint_jacobians, z)
+        if not det > MANIPULABILITY_FLOOR:
+            return _SINGULAR_GRADIENT
     else:
         g, gdot = g_given, gdot_given
     gains = part(values, bounds, _STAGE_GAINS)
@@ -330,7 +341,7 @@ def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given
         out[j], out[j + 1] = xi.max(), xi1.max()
         j = _put(out, j + 2, phi)
         _put(out, j, psi)
-    return regular
+    return _REGULAR if regular else _SINGULAR
 
 
 @law
