@@ -1,45 +1,61 @@
 """Benchmark of a simulation step: wall time, real-time factor, where the time goes, and
 the Pinocchio floor of the same step.
 
-    python benchmarks/bench_step.py [--quick]
+    python benchmarks/bench_step.py [--quick] [--repeat N] [--no-compile]
 
-For each case (the paper's g1 with the proposed controller, the Panda on a 3-D circle, a
-4-link planar arm) and each horizon it prints, each measured in a fresh subprocess:
+For each case (the paper's g1 and g2 with the proposed controller, the Panda on a 3-D
+circle, a 4-link planar arm) and each horizon it prints, measured in fresh subprocesses,
+best of N:
 
-* wall time of the run and the real-time factor (simulated seconds per wall second);
-* the per-step cost split into plant derivative, controller and logging/bookkeeping
-  (from an instrumented run, so the split adds a little overhead of its own);
+* wall and CPU time of the run and the real-time factor (simulated seconds per wall second);
+* the per-step cost split into plant derivative, controller and the rest (integration,
+  logging, checks), from an instrumented run (the split adds a little overhead of its own);
 * the floor: the bare Pinocchio calls one step makes (the same calls on the same data,
-  timed in a tight loop with no Python logic around them), and the ratio step / floor;
-* the peak resident memory (RSS) of the process.
+  timed in a tight loop with no Python logic around them: what RobotModel.frame_dynamics
+  and the plant call), and the ratio step / floor;
+* the peak resident memory (RSS) of the process and the size of the logs it returned.
+
+Then the memory with ``log_every``, the `rled-redundant run paper` command after import,
+and the cost of compiling the laws (numba) on the first run after a change of the sources.
+A case whose scenario is not shipped in this tree is skipped with a message.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 CASES = {
-    "paper g1 (3R, proposed)": ("paper", {}),
-    "panda 3-D circle (proposed)": ("panda_circle", {}),
-    "planar 4R (proposed)": ("planar_4r", {}),
+    "paper g1 (3R, proposed)": ("paper", "g1"),
+    "paper g2 (3R, manipulability)": ("paper", "g2"),
+    "panda 3-D circle (proposed)": ("panda_circle", None),
+    "planar 4R (proposed)": ("planar_4r", None),
 }
+HERE = Path(__file__).resolve().parent
 
 
-def _scenario(name: str, horizon: float):
+def _scenario(name: str, case: str | None, horizon: float, log_every: int = 1):
     from rled_redundant.scenario import load_scenario, paper_scenario
 
-    s = paper_scenario("g1") if name == "paper" else load_scenario(name)
-    return s.replace(**{"simulation.horizon": horizon})
+    s = paper_scenario(case) if name == "paper" else load_scenario(name)
+    return s.replace(**{"simulation.horizon": horizon, "simulation.log_every": log_every})
 
 
 def _floor_per_step(setup) -> float:
-    """Seconds per RK4 step spent in the Pinocchio calls alone."""
+    """Seconds per RK4 step spent in the Pinocchio calls alone (those of
+    RobotModel.frame_dynamics and RLEDPlant.derivative, and the true M of the logged
+    Lyapunov function)."""
     import numpy as np
     import pinocchio as pin
+
+    from rled_redundant.controllers.base import _MANIPULABILITY
 
     known, true = setup.known_model, setup.plant.model
     km, kd, tip = known.model, known.data, known.tip_id
@@ -50,20 +66,19 @@ def _floor_per_step(setup) -> float:
     tau = np.zeros(n)
     lwa = pin.LOCAL_WORLD_ALIGNED
     gravity = known._has_gravity
-    manip = setup.scenario.subtask.kind == "manipulability"
+    stage = getattr(setup.controller, "stage", None)
+    joint_jacobians = stage is not None and stage.subtask_code == _MANIPULABILITY
 
     def controller_calls():
         pin.crba(km, kd, q)
-        pin.computeCoriolisMatrix(km, kd, q, v)
         if gravity:
             pin.computeGeneralizedGravity(km, kd, q)
-        pin.computeJointJacobiansTimeVariation(km, kd, q, v)
-        pin.updateFramePlacement(km, kd, tip)
+        pin.computeCoriolisMatrix(km, kd, q, v)
+        pin.updateFramePlacement(km, kd, tip).translation
         pin.getFrameJacobian(km, kd, tip, lwa)
         pin.getFrameJacobianTimeVariation(km, kd, tip, lwa)
-        if manip:
-            pin.computeJointJacobians(km, kd, q)
-            pin.updateFramePlacement(km, kd, tip)
+        if joint_jacobians:
+            kd.J
 
     def step_calls():
         for _ in range(4):  # RK4: controller and plant in every stage
@@ -71,21 +86,25 @@ def _floor_per_step(setup) -> float:
             pin.aba(tm, td, q, v, tau)
         pin.crba(tm, td, q)  # logging: the true M for the Lyapunov function
 
-    reps = 2000
+    reps, best = 2000, float("inf")
     step_calls()
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        step_calls()
-    return (time.perf_counter() - t0) / reps
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            step_calls()
+        best = min(best, (time.perf_counter() - t0) / reps)
+    return best
 
 
-def _measure(name: str, horizon: float, split: bool) -> dict:
+def _measure(name: str, case: str | None, horizon: float, split: bool, log_every: int = 1) -> dict:
     import resource
 
     from rled_redundant.scenario import build
     from rled_redundant.simulator import simulate
 
-    setup = build(_scenario(name, horizon))
+    setup = build(_scenario(name, case, horizon, log_every))
+    simulate(setup.plant, setup.controller, setup.x0, _scenario(name, case, 0.01).simulation)  # load the compiled laws
+    setup = build(_scenario(name, case, horizon, log_every))
     steps = setup.scenario.simulation.steps
     timers = {"plant": 0.0, "controller": 0.0}
     if split:
@@ -98,11 +117,12 @@ def _measure(name: str, horizon: float, split: bool) -> dict:
             return wrapper
         setup.plant.derivative = timed(setup.plant.derivative, "plant")
         setup.controller.evaluate = timed(setup.controller.evaluate, "controller")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = simulate(setup.plant, setup.controller, setup.x0, setup.scenario.simulation, config=setup.config)
-    wall = time.perf_counter() - t0
-    out = {"wall": wall, "steps": steps, "status": res.status, "final_time": res.final_time,
-           "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    out = {"wall": wall, "cpu": cpu, "steps": steps, "status": res.status, "final_time": res.final_time,
+           "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+           "logs_mb": (res.t.nbytes + sum(a.nbytes for a in res.signals.values())) / 2**20}
     if split:
         out["plant_per_step"] = timers["plant"] / steps
         out["controller_per_step"] = timers["controller"] / steps
@@ -111,58 +131,104 @@ def _measure(name: str, horizon: float, split: bool) -> dict:
     return out
 
 
-def _in_subprocess(name: str, horizon: float, split: bool) -> dict:
-    code = (f"import json, sys; sys.path.insert(0, {str(__file__.rsplit('/', 1)[0])!r}); "
-            f"import bench_step; print(json.dumps(bench_step._measure({name!r}, {horizon!r}, {split!r})))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+def _python(code: str, *args: str, env: dict | None = None) -> str:
+    out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env)
+    if out.returncode:
+        raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr.strip() else f"exit {out.returncode}")
+    return out.stdout
 
 
-def _cli_run_wall(horizon: float) -> tuple[float, float]:
-    """Wall time of `rled-redundant run paper` minus the time to import the package."""
+def _in_subprocess(name, case, horizon, split, repeat, log_every=1) -> dict:
+    code = (f"import json, sys; sys.path.insert(0, {str(HERE)!r}); import bench_step; "
+            f"print(json.dumps(bench_step._measure({name!r}, {case!r}, {horizon!r}, {split!r}, {log_every!r})))")
+    runs = [json.loads(_python(code).strip().splitlines()[-1]) for _ in range(repeat)]
+    return min(runs, key=lambda r: r["wall"])
+
+
+def _available(name: str) -> bool:
+    from rled_redundant.scenario import shipped_scenarios
+
+    return name == "paper" or name in shipped_scenarios()
+
+
+def _cli_run_wall(horizon: float, repeat: int) -> tuple[float, float]:
+    """Wall time of `rled-redundant run paper` after importing the package, and the import."""
     imp = ("import time; t = time.perf_counter(); import rled_redundant.cli, rled_redundant.scenario; "
            "print(time.perf_counter() - t)")
-    t_import = float(subprocess.run([sys.executable, "-c", imp], capture_output=True, text=True, check=True).stdout)
-    code = ("import sys, time; t = time.perf_counter(); import rled_redundant.cli as c, rled_redundant.scenario; "
+    code = ("import sys, time; import rled_redundant.cli as c, rled_redundant.scenario; "
             "t1 = time.perf_counter(); "
             f"c.main(['run', 'paper', '--horizon', '{horizon}', '--quiet', '--out', sys.argv[1]]); "
             "print('WALL', time.perf_counter() - t1)")
-    import tempfile
+    walls, imports = [], []
+    for _ in range(repeat):
+        imports.append(float(_python(imp)))
+        with tempfile.TemporaryDirectory() as tmp:
+            out = _python(code, tmp)
+        walls.append(float([line for line in out.splitlines() if line.startswith("WALL")][-1].split()[1]))
+    return min(walls), min(imports)
 
+
+def _compile_cost() -> tuple[float, float]:
+    """Seconds the first short paper run spends more than a warm one, in a copy of the sources
+    without compiled laws (cold), and in a second process on the same copy (warm cache)."""
+    import rled_redundant
+
+    code = ("import time; import rled_redundant.scenario as sc, rled_redundant.simulator as sim; "
+            "t = time.perf_counter(); s = sc.paper_scenario('g1').replace(**{'simulation.horizon': 0.01}); "
+            "u = sc.build(s); sim.simulate(u.plant, u.controller, u.x0, s.simulation); print(time.perf_counter() - t)")
     with tempfile.TemporaryDirectory() as tmp:
-        out = subprocess.run([sys.executable, "-c", code, tmp], capture_output=True, text=True, check=True)
-    wall = float([line for line in out.stdout.splitlines() if line.startswith("WALL")][-1].split()[1])
-    return wall, t_import
+        shutil.copytree(Path(rled_redundant.__file__).parent, Path(tmp) / "rled_redundant",
+                        ignore=shutil.ignore_patterns("__pycache__"))
+        env = {**os.environ, "PYTHONPATH": tmp}
+        cold = float(_python(code, env=env))
+        warm = min(float(_python(code, env=env)) for _ in range(3))
+    return cold, warm
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="shorter horizons (2 s), for a smoke test")
+    parser.add_argument("--quick", action="store_true", help="shorter horizons (2 s), one repetition, for a smoke test")
+    parser.add_argument("--repeat", type=int, default=3, help="repetitions of each measurement, best kept (default 3)")
+    parser.add_argument("--no-compile", action="store_true", help="skip measuring the compile cost of the laws")
     args = parser.parse_args(argv)
     horizons = (2.0,) if args.quick else (10.0, 20.0, 40.0)
     main_horizon = 2.0 if args.quick else 20.0
+    repeat = 1 if args.quick else args.repeat
     us = 1e6
-    print(f"{'case':30s} {'T [s]':>6s} {'wall [s]':>9s} {'×RT':>6s} {'step [µs]':>10s} {'plant':>7s} "
-          f"{'ctrl':>7s} {'other':>7s} {'floor':>7s} {'step/floor':>10s} {'RSS [MB]':>9s}  status")
-    for label, (name, _) in CASES.items():
-        for k, horizon in enumerate(horizons):
-            split = k == 0 or horizon == main_horizon
-            r = _in_subprocess(name, horizon, split=False)
-            line = (f"{label:30s} {horizon:6.0f} {r['wall']:9.2f} {r['final_time'] / r['wall']:6.1f} "
-                    f"{r['wall'] / r['steps'] * us:10.1f}")
-            if split:
-                s = _in_subprocess(name, horizon, split=True)
+    print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} on {os.cpu_count()} cores; "
+          f"best of {repeat}")
+    print(f"{'case':31s} {'T [s]':>5s} {'wall [s]':>8s} {'CPU [s]':>7s} {'×RT':>5s} {'step [µs]':>9s} {'plant':>6s} "
+          f"{'ctrl':>6s} {'other':>6s} {'floor':>6s} {'ratio':>5s} {'RSS MB':>6s} {'logs MB':>7s}  status")
+    for label, (name, case) in CASES.items():
+        if not _available(name):
+            print(f"{label:31s} skipped: scenario '{name}' is not shipped in this tree")
+            continue
+        case_horizons = (main_horizon,) if case == "g2" else horizons
+        for horizon in case_horizons:
+            r = _in_subprocess(name, case, horizon, False, repeat)
+            line = (f"{label:31s} {horizon:5.0f} {r['wall']:8.2f} {r['cpu']:7.2f} {r['final_time'] / r['wall']:5.1f} "
+                    f"{r['wall'] / r['steps'] * us:9.1f}")
+            if horizon == main_horizon:
+                s = _in_subprocess(name, case, horizon, True, repeat)
                 step = s["plant_per_step"] + s["controller_per_step"] + s["other_per_step"]
-                line += (f" {s['plant_per_step'] * us:7.1f} {s['controller_per_step'] * us:7.1f} "
-                         f"{s['other_per_step'] * us:7.1f} {s['floor_per_step'] * us:7.1f} "
-                         f"{step / s['floor_per_step']:10.1f}")
+                line += (f" {s['plant_per_step'] * us:6.1f} {s['controller_per_step'] * us:6.1f} "
+                         f"{s['other_per_step'] * us:6.1f} {s['floor_per_step'] * us:6.1f} "
+                         f"{step / s['floor_per_step']:5.1f}")
             else:
-                line += " " * 42
-            line += f" {r['rss_mb']:9.0f}  {r['status']}"
-            print(line, flush=True)
-    wall, t_import = _cli_run_wall(main_horizon)
-    print(f"\n`rled-redundant run paper --horizon {main_horizon:g}`: {wall:.2f} s after import "
+                line += " " * 34
+            print(line + f" {r['rss_mb']:6.0f} {r['logs_mb']:7.1f}  {r['status']}", flush=True)
+    if not args.quick:
+        print("\nmemory, paper g1, 40 s:")
+        for log_every in (1, 10):
+            r = _in_subprocess("paper", "g1", 40.0, False, 1, log_every)
+            print(f"  log_every = {log_every:2d}: peak RSS {r['rss_mb']:5.0f} MB, logs {r['logs_mb']:5.1f} MB")
+    wall, t_import = _cli_run_wall(main_horizon, repeat)
+    print(f"\n`rled-redundant run paper --horizon {main_horizon:g} --quiet`: {wall:.2f} s after import "
           f"(import {t_import:.2f} s); target ≤ 1.0 s for 20 s")
+    if not (args.quick or args.no_compile):
+        cold, warm = _compile_cost()
+        print(f"compiled laws: a short paper run takes {cold:.1f} s on the first run after a change of the laws "
+              f"(numba compiles them, cache on), {warm:.2f} s in later processes (loading the cache)")
     return 0
 
 

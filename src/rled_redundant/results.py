@@ -62,7 +62,8 @@ class Results:
         path.parent.mkdir(parents=True, exist_ok=True)
         meta = {"config": self.config, "status": self.status, "wall_time": self.wall_time}
         arrays = {f"signal__{k}": v for k, v in self.signals.items()}
-        np.savez_compressed(path, t=self.t, meta=np.array(json.dumps(meta)), **arrays)
+        # not compressed: logged trajectories are noise to zlib (5 % smaller, 0.6 s for a 20 s run)
+        np.savez(path, t=self.t, meta=np.array(json.dumps(meta)), **arrays)
         return path
 
     @classmethod
