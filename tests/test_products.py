@@ -12,8 +12,8 @@ def _operand(rng, rows, cols, order):
     return rng.normal(size=(rows, cols)) if order == "C" else rng.normal(size=(cols, rows)).T
 
 
-@pytest.mark.parametrize("rows", [1, 2, 3, 4, 6, 7])
-@pytest.mark.parametrize("cols", [1, 2, 3, 4, 5, 7, 9, 20])
+@pytest.mark.parametrize("rows", [1, 2, 3, 4, 5, 6, 7, 9, 13])
+@pytest.mark.parametrize("cols", [1, 2, 3, 4, 5, 7, 9, 20, 33, 64, 70])
 @pytest.mark.parametrize("order", ["C", "F"])
 def test_matrix_vector_products_round_as_numpy(rows, cols, order, rng):
     for _ in range(50):

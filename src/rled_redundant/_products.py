@@ -11,8 +11,8 @@ Outside the sizes reproduced here they call BLAS. ``tests/test_products.py`` che
 against NumPy, bit for bit, on the machine the tests run on.
 
 * :func:`mm` (``A @ B``): DGEMM accumulates each entry over k with fused multiply-adds.
-* :func:`mv` (``A @ x``): DGEMV; C-ordered A with at most 3 columns, or the transpose of a
-  C-ordered array with at most 3 rows, are reproduced (the kernels' scalar tails).
+* :func:`mv` (``A @ x``): DGEMV, for C-ordered A and for the transpose of a C-ordered
+  array, up to 64 rows and columns (the Haswell kernels: vector lanes, then scalar tails).
 * :func:`vm` (``x @ A``) and :func:`dot` (``a @ b``, DDOT: a plain sum below 16 entries).
 """
 
@@ -61,34 +61,102 @@ def mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     rows, cols = A.shape
     if rows == 0 or cols == 0:
         return np.zeros(rows)
-    y = np.empty(rows)
     if rows == 1:  # NumPy takes a dot product
+        y = np.empty(1)
         y[0] = dot(A[0], x)
         return y
-    if A.flags.c_contiguous and cols <= 3:  # DGEMV_T, rows of A against x
-        for i in range(rows):
-            if cols == 1:
-                s = A[i, 0] * x[0]
-            elif cols == 2:
-                s = fma(A[i, 0], x[0], A[i, 1] * x[1])
-            else:
-                s = fma(A[i, 2], x[2], fma(A[i, 0], x[0], A[i, 1] * x[1]))
-            y[i] = 0.0 + s
-        return y
-    if A.flags.f_contiguous and rows <= 3 and A.strides[1] == 8 * rows:  # DGEMV_N, columns of A
-        for i in range(rows):
-            s = 0.0
-            j = 0
+    if rows <= 64 and cols <= 64:  # (the kernels work in chunks of 2048)
+        if A.flags.c_contiguous:
+            return _gemv_t(A, x)
+        if A.flags.f_contiguous and A.strides[1] == 8 * rows:
+            return _gemv_n(A, x)
+    return A @ x
+
+
+@law
+def _gemv_t(A, x):
+    """DGEMV_T (C-ordered A, each output a dot product of a row with x): the first
+    multiple-of-4 entries by vector kernels (outputs four at a time with FMA lanes, then two,
+    then one with plain lanes), the last ``cols mod 4`` by a fused scalar tail."""
+    rows, cols = A.shape
+    tail = cols & 3
+    body = cols - tail
+    y = np.zeros(rows)
+    if body > 0:
+        j = 0
+        while j + 4 <= rows:
+            for i in range(j, j + 4):  # four lanes accumulating with FMA, then (l0 + l2) + (l1 + l3)
+                l0 = l1 = l2 = l3 = 0.0
+                for b in range(0, body, 4):
+                    l0 = fma(A[i, b], x[b], l0)
+                    l1 = fma(A[i, b + 1], x[b + 1], l1)
+                    l2 = fma(A[i, b + 2], x[b + 2], l2)
+                    l3 = fma(A[i, b + 3], x[b + 3], l3)
+                y[i] = 0.0 + ((l0 + l2) + (l1 + l3))
+            j += 4
+        if rows - j >= 2:
+            for i in range(j, j + 2):  # two plain lanes over pairs
+                l0 = l1 = 0.0
+                for b in range(0, body, 2):
+                    l0 += A[i, b] * x[b]
+                    l1 += A[i, b + 1] * x[b + 1]
+                y[i] = 0.0 + (l0 + l1)
+            j += 2
+        if rows - j == 1:  # two pairs of plain lanes
+            l0 = l1 = m0 = m1 = 0.0
+            for b in range(0, body, 4):
+                l0 += A[j, b] * x[b]
+                l1 += A[j, b + 1] * x[b + 1]
+                m0 += A[j, b + 2] * x[b + 2]
+                m1 += A[j, b + 3] * x[b + 3]
+            y[j] = 0.0 + ((l0 + m0) + (l1 + m1))
+    for i in range(rows):
+        if tail == 1:
+            y[i] = fma(A[i, body], x[body], y[i])
+        elif tail == 2:
+            y[i] = y[i] + fma(A[i, body], x[body], A[i, body + 1] * x[body + 1])
+        elif tail == 3:
+            y[i] = y[i] + fma(A[i, body + 2], x[body + 2], fma(A[i, body], x[body], A[i, body + 1] * x[body + 1]))
+    return y
+
+
+@law
+def _gemv_n(A, x):
+    """DGEMV_N (A the transpose of a C-ordered array, ``A @ x`` a sum of its columns): the
+    first multiple-of-4 rows by vector kernels (columns four, then two, then one at a time),
+    the last ``rows mod 4`` by a scalar tail (pairwise when that is all of A)."""
+    rows, cols = A.shape
+    tail = rows & 3
+    body = rows - tail
+    y = np.zeros(rows)
+    if body > 0:
+        j = 0
+        while j + 4 <= cols:
+            for i in range(body):
+                s0 = fma(A[i, j + 2], x[j + 2], A[i, j] * x[j])
+                s1 = fma(A[i, j + 3], x[j + 3], A[i, j + 1] * x[j + 1])
+                y[i] = y[i] + (s0 + s1)
+            j += 4
+        if cols - j >= 2:
+            for i in range(body):
+                y[i] = y[i] + (A[i, j] * x[j] + A[i, j + 1] * x[j + 1])
+            j += 2
+        if cols - j == 1:
+            for i in range(body):
+                y[i] = y[i] + A[i, j] * x[j]
+    for i in range(body, rows):
+        s = 0.0
+        j = 0
+        if body == 0:  # the tail is all of A: columns two at a time in blocks of four
             while j + 4 <= cols:
                 s += A[i, j] * x[j] + A[i, j + 1] * x[j + 1]
                 s += A[i, j + 2] * x[j + 2] + A[i, j + 3] * x[j + 3]
                 j += 4
-            while j < cols:
-                s += A[i, j] * x[j]
-                j += 1
-            y[i] = 0.0 + s
-        return y
-    return A @ x
+        while j < cols:
+            s += A[i, j] * x[j]
+            j += 1
+        y[i] = 0.0 + s
+    return y
 
 
 @law

@@ -25,7 +25,6 @@ from typing import Callable
 import numpy as np
 
 from ._numba import law
-from ._products import dot
 from .controllers.base import SignalRow
 from .exceptions import ParameterError, SimulationDiverged
 from .plant import RLEDPlant
@@ -111,7 +110,8 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
         return out
 
     log = _Log(steps // options.log_every + 1, plant, controller)
-    bounds = float(options.max_joint_velocity), float(options.max_current), float(options.max_task_error)
+    vmax, imax, emax = float(options.max_joint_velocity), float(options.max_current), float(options.max_task_error)
+    state = state_check(s, nx, n, electric, vmax, imax)  # then rk4_combine checks each new state
     status = COMPLETED
     held = None
     last_progress = -1
@@ -126,7 +126,7 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
             out = held
         if step % options.log_every == 0:
             log.record(t, s, out)
-        reason = _divergence(s, nx, n, electric, out.signals, bounds, options)
+        reason = _divergence(state, out.signals, emax, options)
         if reason:
             status = f"diverged at t = {t:.3f} s: {reason}"
             break
@@ -139,11 +139,13 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
             joint_rate(t + dt / 2, at_stage, k3, k3x)
             rk4_stage(s, k3, dt, stage)
             joint_rate(t + dt, at_stage, k4, k4x)
-            rk4_combine(s, k1, k2, k3, k4, dt)
+            state = rk4_combine(s, k1, k2, k3, k4, dt, nx, n, electric, vmax, imax)
         else:
             _rk4_held(derivative, s, nx, t, dt, held, stage, k1x, k2x, k3x, k4x)
+            state = state_check(s, nx, n, electric, vmax, imax)
         if lim is not None:
             s[2 * n:nx] = np.clip(s[2 * n:nx], -lim, lim)
+            state = state_check(s, nx, n, electric, vmax, imax)
         if progress is not None:
             pct = int(100 * step / steps)
             if pct != last_progress:
@@ -240,11 +242,18 @@ def rk4_stage(s: np.ndarray, k: np.ndarray, h: float, out: np.ndarray) -> None:
 
 
 @law
-def rk4_combine(s: np.ndarray, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray, dt: float) -> None:
+def rk4_update(s: np.ndarray, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, k4: np.ndarray, dt: float) -> None:
     """``s ← s + dt/6 (k1 + 2 k2 + 2 k3 + k4)`` in place: one RK4 step."""
     h = dt / 6.0
     for i in range(s.size):
         s[i] = s[i] + h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@law
+def rk4_combine(s, k1, k2, k3, k4, dt, nx, n, electric, max_joint_velocity, max_current):
+    """:func:`rk4_update` of the joint state, then :func:`state_check` of the new state."""
+    rk4_update(s, k1, k2, k3, k4, dt)
+    return state_check(s, nx, n, electric, max_joint_velocity, max_current)
 
 
 def _rk4_held(derivative, s, nx, t, dt, held, stage, k1, k2, k3, k4):
@@ -257,15 +266,13 @@ def _rk4_held(derivative, s, nx, t, dt, held, stage, k1, k2, k3, k4):
     derivative(t + dt / 2, xs, u, k3)
     rk4_stage(x, k3, dt, xs)
     derivative(t + dt, xs, u, k4)
-    rk4_combine(x, k1, k2, k3, k4, dt)
+    rk4_update(x, k1, k2, k3, k4, dt)
     s[nx:] = s[nx:] + dt * held.state_rate
 
 
-def _divergence(s, nx, n, electric, signals, bounds, options: SimulationOptions) -> str:
-    e = signals["e"] if signals is not None and "e" in signals else None
-    code, value = divergence_check(s, nx, n, electric, None if e is None else np.asarray(e, dtype=float), *bounds)
-    if code == 0:
-        return ""
+def _divergence(state: tuple[int, float], signals, max_task_error: float, options: SimulationOptions) -> str:
+    """Why the run must stop, or "": the state check (:func:`state_check`) and ‖e‖."""
+    code, value = state
     if code == 1:
         return "the plant state is no longer finite"
     if code == 2:
@@ -274,13 +281,18 @@ def _divergence(s, nx, n, electric, signals, bounds, options: SimulationOptions)
         return f"a joint velocity reached {value:.3g} rad/s (limit {options.max_joint_velocity:g})"
     if code == 4:
         return f"a motor current reached {value:.3g} A (limit {options.max_current:g})"
-    return f"the task error reached {value:.3g} m (limit {options.max_task_error:g})"
+    if signals is not None and "e" in signals:
+        e = np.asarray(signals["e"], dtype=float)
+        enorm = math.sqrt(float(e @ e))
+        if not math.isfinite(enorm) or enorm > max_task_error:
+            return f"the task error reached {enorm:.3g} m (limit {options.max_task_error:g})"
+    return ""
 
 
 @law
-def divergence_check(s, nx, n, electric, e, max_joint_velocity, max_current, max_task_error):
-    """``(code, value)``: 0 when the run may go on; 1, 2: the plant, the controller state is
-    not finite; 3, 4, 5: max |q̇_i|, max |I_i|, ‖e‖ is past its bound (``value``)."""
+def state_check(s, nx, n, electric, max_joint_velocity, max_current):
+    """``(code, value)``: 0 when the joint state may go on; 1, 2: the plant, the controller
+    part is not finite; 3, 4: max |q̇_i|, max |I_i| is past its bound (``value``)."""
     for i in range(s.size):
         if not math.isfinite(s[i]):
             for j in range(nx):
@@ -294,8 +306,4 @@ def divergence_check(s, nx, n, electric, e, max_joint_velocity, max_current, max
         imax = np.max(np.abs(s[2 * n:nx]))
         if imax > max_current:
             return 4, imax
-    if e is not None:
-        enorm = math.sqrt(dot(e, e))
-        if not math.isfinite(enorm) or enorm > max_task_error:
-            return 5, enorm
     return 0, 0.0

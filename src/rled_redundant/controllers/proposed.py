@@ -139,6 +139,9 @@ class ProposedController:
                          (cg.gamma_W1, cg.gamma_psi, cg.gamma_delta1, modifications.delta1_floor, filter_time_constant))
         self._feedforward = _FEEDFORWARD[self.feedforward]
         self._sizes = (n + self.layout.size, n + self.layout.size + self.signal_layout.size)
+        stage = self.stage
+        self._python_reference, self._python_subtask = not stage.reference_code, not stage.subtask_code
+        self._joint_jacobians = stage.subtask_code == _MANIPULABILITY
         self._lyapunov_slices = tuple(self.signal_layout.slices[k] for k in ("e", "r", "e1"))
         g = self.stage.gains
         self._lyapunov_gains = np.array([g.gamma_W, current_gains.gamma_W1, g.gamma_phi, current_gains.gamma_psi,
@@ -169,19 +172,21 @@ class ProposedController:
             _, dW, dphi, ddelta, *_ = stage.evaluate(t, q, v, W, phi, delta)
             Id_rate = self._desired_current_rate(t, q, v, current, W, phi, delta, dW, dphi, ddelta)
         M, C, G, J6, Jdot6, tip = known.frame_dynamics(q, v)
-        samples = None if stage.reference_code else np.stack(stage.reference_at(t))
-        g, gdot = (None, None) if stage.subtask_code else stage.subtask.evaluate(known, q, v)
+        samples = np.stack(stage.reference_at(t)) if self._python_reference else None
+        g, gdot = stage.subtask.evaluate(known, q, v) if self._python_subtask else (None, None)
         if stage.pose:
             mt = ModelTerms(z=tip.translation.copy(), rotation=tip.rotation, J=J6, Jdot=Jdot6)
             z, *errors = _pose_errors(mt, stage.reference, samples[0], samples[1], J6, v)
             errors = np.stack(errors)
         else:
             z, errors = tip.translation, None
-        Jw = known.joint_jacobians() if stage.subtask_code == _MANIPULABILITY else None
-        out = np.empty(self._sizes[want_signals])
+        Jw = known.joint_jacobians() if self._joint_jacobians else None
+        sizes = self._sizes
+        out = np.empty(sizes[want_signals])
+        pack = self.pack
         try:
             status = proposed_step(float(t), J6, Jdot6, M, C, G, z, errors, samples, g, gdot, Jw, q, v, current, zc,
-                                   self.pack.values, self.pack.bounds, stage.bound_max, self._feedforward, Id_rate,
+                                   pack.values, pack.bounds, stage.bound_max, self._feedforward, Id_rate,
                                    want_signals, out)
         except np.linalg.LinAlgError:
             status = _SINGULAR
@@ -192,7 +197,7 @@ class ProposedController:
             raise SingularConfigurationError(
                 f"det(J Jᵀ) = {det:.3g} at q = {q}: the arm is at a singularity, the manipulability "
                 f"gradient is undefined there. Start from a configuration away from it.")
-        n, end = known.n, self._sizes[0]
+        n, end = known.n, sizes[0]
         return ControlOutput(out[:n], out[n:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
 
     def _desired_current_rate(self, t, q, v, current, W, phi, delta, dW, dphi, ddelta):
