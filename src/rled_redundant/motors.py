@@ -20,7 +20,8 @@ import numpy as np
 from ._numba import law
 from .exceptions import ParameterError, StateSizeError
 
-__all__ = ["MotorParameters", "current_rate", "steady_state_voltage", "apply_voltage_limit", "armature_current_rate"]
+__all__ = ["MotorParameters", "current_rate", "steady_state_voltage", "apply_voltage_limit", "armature_current_rate",
+           "static_voltage"]
 
 
 def _vector(value: float | Sequence[float], n: int, label: str) -> np.ndarray:
@@ -195,7 +196,15 @@ def steady_state_voltage(
     p: MotorParameters, current: np.ndarray, joint_velocity: np.ndarray
 ) -> np.ndarray:
     """The static motor model: the voltage that holds ``current`` at speed ``q̇`` (eq. 9 with İ = 0, K_d = 0)."""
-    return p.resistance * current + p.back_emf_constant * joint_velocity
+    c = np.ascontiguousarray
+    return static_voltage(p.resistance, p.back_emf_constant, c(current, dtype=float), c(joint_velocity, dtype=float))
+
+
+@law
+def static_voltage(resistance: np.ndarray, back_emf_constant: np.ndarray, current: np.ndarray,
+                   joint_velocity: np.ndarray) -> np.ndarray:
+    """``U = R I + k_v q̇``: eq. 9 in steady state (İ = 0, K_d = 0)."""
+    return resistance * current + back_emf_constant * joint_velocity
 
 
 def apply_voltage_limit(p: MotorParameters, voltage: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

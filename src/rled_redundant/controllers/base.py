@@ -13,18 +13,22 @@ import numpy as np
 from .._numba import Pack, law, part
 from .._products import dot, mv
 from ..adaptation import Modifications, bound_rate, bound_regressor, delta_rate, weight_rate
-from ..exceptions import ParameterError
-from ..model import RobotModel, TaskKind, chain_jacobian_derivatives
+from ..exceptions import ParameterError, SingularConfigurationError
+from ..model import ModelTerms, RobotModel, TaskKind, chain_jacobian_derivatives
 from ..rbf import RBFNetwork, gaussian_basis
 from ..redundancy import (
     MANIPULABILITY_FLOOR, JointLimitAvoidance, LinearSubtask, ManipulabilityGradient, NoSubtask, joint_limit_subtask,
     linear_subtask, manipulability_gradient,
 )
 from ..reference import CircleReference, SinusoidReference, circle_sample, sinusoid_sample
-from .task_space import TaskTerms, eq29, network_input, network_input_dim, task_space_terms
+from ..redundancy import _singular_message, manipulability
+from .task_space import (
+    TaskTerms, _pose_errors, eq29, network_input, network_input_dim, network_input_law, task_errors, task_space_law,
+    task_space_terms,
+)
 
 __all__ = ["StateLayout", "ControlOutput", "Controller", "TaskSpaceStage", "TaskSpaceGains", "SignalRow",
-           "task_space_rates"]
+           "task_space_rates", "task_space_step"]
 
 
 class StateLayout:
@@ -209,6 +213,8 @@ class TaskSpaceStage:
                       (self.reference_code, self.subtask_code), *reference_parts, *subtask_parts)
         self.pack = Pack(*self.parts)
         self._samples: dict[float, tuple] = {}
+        self._python_reference, self._python_subtask = not self.reference_code, not self.subtask_code
+        self._joint_jacobians = self.subtask_code == _MANIPULABILITY
 
     @property
     def reference(self):
@@ -219,6 +225,35 @@ class TaskSpaceStage:
     def subtask(self):
         """The subtask (fixed at construction, as the reference)."""
         return self._subtask
+
+    def step_inputs(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple:
+        """What a fused step (:func:`task_space_step`) takes from Python at ``(t, q, q̇)``:
+        ``(J6, J̇6, M, C, G, z, errors, samples, g, ġ, joint Jacobians)`` — the known model's
+        terms, and the reference, subtask and pose errors where the pack does not hold them
+        (None otherwise)."""
+        known = self.known
+        M, C, G, J6, Jdot6, tip = known.frame_dynamics(q, v)
+        samples = np.stack(self.reference_at(t)) if self._python_reference else None
+        g, gdot = self._subtask.evaluate(known, q, v) if self._python_subtask else (None, None)
+        if self.pose:
+            mt = ModelTerms(z=tip.translation.copy(), rotation=tip.rotation, J=J6, Jdot=Jdot6)
+            z, *errors = _pose_errors(mt, self._reference, samples[0], samples[1], J6, v)
+            errors = np.stack(errors)
+        else:
+            z, errors = tip.translation, None
+        Jw = known.joint_jacobians() if self._joint_jacobians else None
+        return J6, Jdot6, M, C, G, z, errors, samples, g, gdot, Jw
+
+    def check(self, status: int, J6: np.ndarray, q: np.ndarray) -> None:
+        """Raise :class:`SingularConfigurationError` for a fused step's status."""
+        if status == REGULAR:
+            return
+        det = manipulability(J6[self.known.task.rows])
+        if status == SINGULAR:
+            raise SingularConfigurationError(_singular_message(det))
+        raise SingularConfigurationError(
+            f"det(J Jᵀ) = {det:.3g} at q = {q}: the arm is at a singularity, the manipulability "
+            f"gradient is undefined there. Start from a configuration away from it.")
 
     def reference_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``reference.sample(t)``, remembered for the last two instants: an RK4 step samples
@@ -243,10 +278,6 @@ class TaskSpaceStage:
                 "modifications": self.modifications.__dict__.copy(),
                 "reference": self.reference.to_dict(), "subtask": self.subtask.to_dict()}
 
-
-def task_signals(terms: TaskTerms) -> dict:
-    return {"z": terms.z, "z_d": terms.zd, "e": terms.e, "e_N": terms.eN, "r": terms.r,
-            "g": terms.g}
 
 
 # the parts of TaskSpaceStage.pack (the first parts of ProposedController's), in their order
@@ -350,3 +381,56 @@ def task_space_rates(X, J, e, r, y, v, W, phi, delta, values, bounds, bound_max)
     dphi = bound_rate(gamma_phi, B, r_norm, phi, phi0, sigma_bounds, bound_max)  # eq. 37
     ddelta = delta_rate(gamma_delta, delta, delta_floor)                      # δ̇ = −γδ
     return force, dW, dphi, ddelta, xi, rho, nn
+
+
+REGULAR, SINGULAR, SINGULAR_GRADIENT = 0, 1, 2  # the status of a fused step: J Jᵀ singular, eq. 48 undefined
+
+
+@law
+def task_space_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, W, phi,
+                    delta, values, bounds, bound_max):
+    """Step 1 of a fused controller step at t, the stage's parameters in ``values, bounds``:
+    ``(status, force, Ŵ̇, φ̂̇, δ̇, ξ, ρ̂, Ŵᵀξ, z, z_d, e, e_N, r, g)``, status REGULAR,
+    SINGULAR (J Jᵀ) or SINGULAR_GRADIENT (eq. 48 undefined).
+
+    From the known model's terms (J6, J̇6: the tip's 6-D frame Jacobian and its rate, of which
+    the task takes the first m rows); the reference and the subtask come from the pack
+    (``samples``, ``g_given`` None) or, evaluated in Python, from ``samples`` (rows z_d, ż_d,
+    z̈_d) and ``g_given``, ``gdot_given``; the manipulability gradient takes the model's
+    world ``joint_jacobians`` (None for other subtasks). Position tasks pass
+    ``errors = None`` (the errors come from ``z``, the tip position); the pose task passes
+    the rows ``[e, ė, de/dt]`` of ``_pose_errors``. See :meth:`TaskSpaceStage.step_inputs`.
+    """
+    m = part(values, bounds, _ALPHA).size
+    J, Jdot = J6[:m], Jdot6[:m]
+    status = REGULAR
+    if samples is None:
+        zd, dzd, ddzd = inlined_reference(t, values, bounds)
+    else:
+        zd, dzd, ddzd = samples[0], samples[1], samples[2]
+    if g_given is None:
+        g, gdot, det = inlined_subtask(q, v, values, bounds, joint_jacobians, z)
+        if not det > MANIPULABILITY_FLOOR:
+            status = SINGULAR_GRADIENT
+    else:
+        g, gdot = g_given, gdot_given
+    if errors is None:
+        z_task = z[:m]
+        e, edot = task_errors(z_task, zd, dzd, J, v)
+        e_rate = edot
+    else:
+        z_task, e, edot, e_rate = z, errors[0], errors[1], errors[2]
+    Jp, vr, vr_dot, r, eN, X, regular = task_space_law(J, Jdot, M, C, G, e, e_rate, dzd, ddzd, g, gdot,
+                                                       part(values, bounds, _ALPHA), v)
+    if not regular:
+        status = SINGULAR
+    force, dW, dphi, ddelta, xi, rho, nn = task_space_rates(
+        X, J, e, r, network_input_law(ddzd, dzd, zd, edot, q, v, g, gdot), v, W, phi, delta, values, bounds, bound_max)
+    return status, force, dW, dphi, ddelta, xi, rho, nn, z_task, zd, e, eN, r, g
+
+
+@law
+def put(out, j, x):
+    """Write ``x`` into ``out`` from ``j`` on; return where it ends."""
+    out[j:j + x.size] = x
+    return j + x.size

@@ -9,13 +9,20 @@ voltage that would hold the wanted current ``I_w = τ / K̂_m`` in steady state,
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from .._numba import Pack, law, part
+from .._products import dot
 from ..adaptation import Modifications
 from ..model import RobotModel
-from ..motors import MotorParameters, steady_state_voltage
+from ..motors import MotorParameters, static_voltage
 from ..rbf import RBFNetwork
-from .base import ControlOutput, StateLayout, TaskSpaceGains, TaskSpaceStage, task_signals
+from .base import (
+    _INV_DENOMINATOR, SINGULAR, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains, TaskSpaceStage,
+    put, task_space_step,
+)
 
 __all__ = ["TorqueLevelController"]
 
@@ -30,31 +37,39 @@ class TorqueLevelController:
         if motor_model is not None:
             motor_model.check_size(known.n)
         self.output_kind = "torque" if motor_model is None else "voltage"
-        self.layout = StateLayout(W=(network.nodes, known.n), phi=(4,), delta=())
+        n, m = known.n, known.m
+        self.layout = StateLayout(W=(network.nodes, n), phi=(4,), delta=())
+        shapes = dict(z=(6 if self.stage.pose else m,), z_d=(m,), e=(m,), e_N=(n,), r=(n,), g=(n,), tau_d=(n,), rho=(),
+                      delta=(), W_norm=(), nn=(n,), xi_max=(), phi=(4,))
+        if motor_model is not None:
+            shapes.update(I_d=(n,), e1=(n,))
+        self.signal_layout = StateLayout(**shapes)
+        none = np.zeros(0)
+        mm = motor_model
+        self.pack = Pack(*self.stage.parts, none if mm is None else mm.torque_constant,
+                         none if mm is None else mm.resistance, none if mm is None else mm.back_emf_constant)
+        self._sizes = (n + self.layout.size, n + self.layout.size + self.signal_layout.size)
 
     def initial_state(self, t: float = 0.0, q=None, v=None, current=None) -> np.ndarray:
         L = self.layout
         return L.pack(W=np.zeros(L.shapes["W"]), phi=self.stage.gains.phi0, delta=self.stage.gains.delta0)
 
     def evaluate(self, t, q, v, current, zc, want_signals=False) -> ControlOutput:
-        L = self.layout
-        W, phi, delta = L.view(zc, "W"), L.view(zc, "phi"), L.view(zc, "delta")
-        tau, dW, dphi, ddelta, terms, xi, rho = self.stage.evaluate(t, q, v, W, phi, delta)
-        rate = L.pack(W=dW, phi=dphi, delta=ddelta)
-        if self.motor_model is None:
-            command = tau
-            wanted = None
-        else:
-            wanted = tau / self.motor_model.torque_constant
-            command = steady_state_voltage(self.motor_model, wanted, v)
-        signals = None
-        if want_signals:
-            signals = task_signals(terms)
-            signals.update(tau_d=tau, rho=rho, delta=delta, W_norm=float(np.linalg.norm(W)),
-                           nn=W.T @ xi, xi_max=float(xi.max()), phi=phi.copy())
-            if wanted is not None:
-                signals.update(I_d=wanted, e1=wanted - current)
-        return ControlOutput(command, rate, signals)
+        """Eq. 29 as a torque (or, with the motor model, its static voltage) with the rates of
+        eqs. 35 and 37: one call into :func:`torque_level_step`."""
+        stage = self.stage
+        inputs = stage.step_inputs(t, q, v)
+        sizes = self._sizes
+        out = np.empty(sizes[want_signals])
+        pack = self.pack
+        try:
+            status = torque_level_step(float(t), *inputs, q, v, current, zc, pack.values, pack.bounds,
+                                       stage.bound_max, want_signals, out)
+        except np.linalg.LinAlgError:
+            status = SINGULAR
+        stage.check(status, inputs[0], q)
+        n, end = stage.known.n, sizes[0]
+        return ControlOutput(out[:n], out[n:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
 
     def lyapunov(self, signals: dict, M: np.ndarray, inductance, zc: np.ndarray) -> float:
         """½eᵀe + ½rᵀMr + ½‖Ŵ‖²/γ_W + ½‖φ̂‖²/γ_φ + δ/γ (the torque-level part of eq. 39)."""
@@ -73,3 +88,54 @@ class TorqueLevelController:
     def to_dict(self) -> dict:
         return {"kind": "baseline", **self.stage.to_dict(),
                 "motor_model": None if self.motor_model is None else self.motor_model.to_dict()}
+
+
+# the parts of TorqueLevelController.pack after the TaskSpaceStage's (the motor model; empty without)
+_KM, _R, _KV = range(STAGE_PARTS, STAGE_PARTS + 3)
+
+
+@law
+def torque_level_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, current,
+                      zc, values, bounds, bound_max, want_signals, out):
+    """One evaluation of :class:`TorqueLevelController` at t: step 1 (:func:`task_space_step`)
+    as the torque τ, or through the static motor model ``U = R̂ τ/K̂_m + k̂_v q̇``; write
+    ``[command, ż_c, signals]`` into ``out`` (the signals in the order of its
+    ``signal_layout``, if wanted) and return the status of step 1."""
+    n = q.size
+    N = part(values, bounds, _INV_DENOMINATOR).size
+    W = zc[:N * n].reshape((N, n))
+    k = N * n
+    phi, delta = zc[k:k + 4], zc[k + 4]
+    status, tau, dW, dphi, ddelta, xi, rho, nn, z_task, zd, e, eN, r, g = task_space_step(
+        t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, W, phi, delta,
+        values, bounds, bound_max)
+    motors = part(values, bounds, _KM).size > 0
+    if motors:
+        wanted = tau / part(values, bounds, _KM)                               # I_w = τ / K̂_m
+        out[:n] = static_voltage(part(values, bounds, _R), part(values, bounds, _KV), wanted, v)
+    else:
+        wanted = tau
+        out[:n] = tau
+    rate = out[n:]
+    rate[:k] = dW.ravel()
+    rate[k:k + 4] = dphi
+    rate[k + 4] = ddelta
+    if want_signals:  # in the order of TorqueLevelController.signal_layout
+        j = n + k + 5
+        j = put(out, j, z_task)
+        j = put(out, j, zd)
+        j = put(out, j, e)
+        j = put(out, j, eN)
+        j = put(out, j, r)
+        j = put(out, j, g)
+        j = put(out, j, tau)
+        w = W.ravel()
+        out[j], out[j + 1], out[j + 2] = rho, delta, math.sqrt(dot(w, w))           # ρ̂, δ, ‖Ŵ‖
+        j = put(out, j + 3, nn)
+        out[j] = xi.max()
+        j = put(out, j + 1, phi)
+        if motors:
+            j = put(out, j, wanted)
+            if current is not None:  # (a torque-driven plant has no current)
+                put(out, j, wanted - current)
+    return status

@@ -33,16 +33,13 @@ from .._numba import Pack, law, part
 from .._products import dot, mv, vm
 from ..adaptation import Modifications, bound_rate, current_bound_regressor, delta_rate, robust_term, weight_rate
 from ..exceptions import ParameterError
-from ..model import ModelTerms, RobotModel
+from ..model import RobotModel
 from ..motors import MotorParameters
 from ..rbf import RBFNetwork, gaussian_basis
 from .base import (
-    _ALPHA, _INV_DENOMINATOR, _STAGE_GAINS, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains,
-    TaskSpaceStage, _MANIPULABILITY, inlined_reference, inlined_subtask, network_parts, task_space_rates,
+    _INV_DENOMINATOR, _STAGE_GAINS, SINGULAR, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains,
+    TaskSpaceStage, network_parts, put, task_space_step,
 )
-from ..exceptions import SingularConfigurationError
-from ..redundancy import MANIPULABILITY_FLOOR, _singular_message, manipulability
-from .task_space import _pose_errors, network_input_law, task_errors, task_space_law
 
 __all__ = ["CurrentFeedforward", "CurrentLoopGains", "ProposedController"]
 
@@ -139,9 +136,6 @@ class ProposedController:
                          (cg.gamma_W1, cg.gamma_psi, cg.gamma_delta1, modifications.delta1_floor, filter_time_constant))
         self._feedforward = _FEEDFORWARD[self.feedforward]
         self._sizes = (n + self.layout.size, n + self.layout.size + self.signal_layout.size)
-        stage = self.stage
-        self._python_reference, self._python_subtask = not stage.reference_code, not stage.subtask_code
-        self._joint_jacobians = stage.subtask_code == _MANIPULABILITY
         self._lyapunov_slices = tuple(self.signal_layout.slices[k] for k in ("e", "r", "e1"))
         g = self.stage.gains
         self._lyapunov_gains = np.array([g.gamma_W, current_gains.gamma_W1, g.gamma_phi, current_gains.gamma_psi,
@@ -164,40 +158,23 @@ class ProposedController:
     def evaluate(self, t, q, v, current, zc, want_signals=False) -> ControlOutput:
         """Eqs. 29 and 33 with the rates of eqs. 35–38: one call into :func:`proposed_step`."""
         stage = self.stage
-        known = stage.known
         Id_rate = None
         if self._feedforward == _MODEL:
             L = self.layout
             W, phi, delta = L.view(zc, "W"), L.view(zc, "phi"), L.view(zc, "delta")
             _, dW, dphi, ddelta, *_ = stage.evaluate(t, q, v, W, phi, delta)
             Id_rate = self._desired_current_rate(t, q, v, current, W, phi, delta, dW, dphi, ddelta)
-        M, C, G, J6, Jdot6, tip = known.frame_dynamics(q, v)
-        samples = np.stack(stage.reference_at(t)) if self._python_reference else None
-        g, gdot = stage.subtask.evaluate(known, q, v) if self._python_subtask else (None, None)
-        if stage.pose:
-            mt = ModelTerms(z=tip.translation.copy(), rotation=tip.rotation, J=J6, Jdot=Jdot6)
-            z, *errors = _pose_errors(mt, stage.reference, samples[0], samples[1], J6, v)
-            errors = np.stack(errors)
-        else:
-            z, errors = tip.translation, None
-        Jw = known.joint_jacobians() if self._joint_jacobians else None
+        inputs = stage.step_inputs(t, q, v)
         sizes = self._sizes
         out = np.empty(sizes[want_signals])
         pack = self.pack
         try:
-            status = proposed_step(float(t), J6, Jdot6, M, C, G, z, errors, samples, g, gdot, Jw, q, v, current, zc,
-                                   pack.values, pack.bounds, stage.bound_max, self._feedforward, Id_rate,
-                                   want_signals, out)
+            status = proposed_step(float(t), *inputs, q, v, current, zc, pack.values, pack.bounds, stage.bound_max,
+                                   self._feedforward, Id_rate, want_signals, out)
         except np.linalg.LinAlgError:
-            status = _SINGULAR
-        if status:
-            det = manipulability(J6[known.task.rows])
-            if status == _SINGULAR:
-                raise SingularConfigurationError(_singular_message(det))
-            raise SingularConfigurationError(
-                f"det(J Jᵀ) = {det:.3g} at q = {q}: the arm is at a singularity, the manipulability "
-                f"gradient is undefined there. Start from a configuration away from it.")
-        n, end = known.n, sizes[0]
+            status = SINGULAR
+        stage.check(status, inputs[0], q)
+        n, end = stage.known.n, sizes[0]
         return ControlOutput(out[:n], out[n:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
 
     def _desired_current_rate(self, t, q, v, current, W, phi, delta, dW, dphi, ddelta):
@@ -226,7 +203,6 @@ class ProposedController:
 
 
 _NONE, _MODEL, _FILTER = 0, 1, 2
-_REGULAR, _SINGULAR, _SINGULAR_GRADIENT = 0, 1, 2  # what proposed_step returns
 _FEEDFORWARD = {CurrentFeedforward.NONE: _NONE, CurrentFeedforward.MODEL: _MODEL, CurrentFeedforward.FILTER: _FILTER}
 
 # the parts of ProposedController.pack after the TaskSpaceStage's, in their order
@@ -263,50 +239,23 @@ def current_loop_law(I_d, current, q, v, r, W1, psi, delta1, Id_rate, values, bo
 @law
 def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, current, zc,
                   values, bounds, bound_max, feedforward, Id_rate_model, want_signals, out):
-    """One evaluation of :class:`ProposedController` at t: from the known model's terms (J6,
-    J̇6: the tip's 6-D frame Jacobian and its rate, of which the task takes the first m
-    rows), write ``[U, ż_c, signals]`` into ``out`` (the signals in the order of its
-    ``signal_layout``, if wanted); return _REGULAR, or _SINGULAR (J Jᵀ) or
-    _SINGULAR_GRADIENT (the manipulability gradient is undefined), with ``out`` unfinished.
-
-    The reference and the subtask come from the pack (``samples``, ``g_given`` None) or,
-    evaluated in Python, from ``samples`` (rows z_d, ż_d, z̈_d) and ``g_given``,
-    ``gdot_given`` (see :class:`TaskSpaceStage`); the manipulability gradient takes the
-    model's world ``joint_jacobians`` (None for other subtasks). Position tasks pass ``errors = None`` (the
-    errors come from ``z``, the tip position); the pose task passes the rows
-    ``[e, ė, de/dt]`` of ``_pose_errors``. ``Id_rate_model`` is İ̂_d for the MODEL
-    feedforward, else None."""
-    m = part(values, bounds, _ALPHA).size
-    J, Jdot = J6[:m], Jdot6[:m]
-    n = J.shape[1]
-    if samples is None:
-        zd, dzd, ddzd = inlined_reference(t, values, bounds)
-    else:
-        zd, dzd, ddzd = samples[0], samples[1], samples[2]
-    if g_given is None:
-        g, gdot, det = inlined_subtask(q, v, values, bounds, joint_jacobians, z)
-        if not det > MANIPULABILITY_FLOOR:
-            return _SINGULAR_GRADIENT
-    else:
-        g, gdot = g_given, gdot_given
-    gains = part(values, bounds, _STAGE_GAINS)
-    sigma_weights, sigma_bounds = gains[3], gains[4]
+    """One evaluation of :class:`ProposedController` at t: step 1 (:func:`task_space_step`,
+    which takes the arguments up to ``q̇``, see :meth:`TaskSpaceStage.step_inputs`) and step 2;
+    write ``[U, ż_c, signals]`` into ``out`` (the signals in the order of its
+    ``signal_layout``, if wanted) and return the status of step 1. ``Id_rate_model`` is İ̂_d
+    for the MODEL feedforward, else None."""
+    n = q.size
     N = part(values, bounds, _INV_DENOMINATOR).size
     N1 = part(values, bounds, _INV_DENOMINATOR1).size
     W = zc[:N * n].reshape((N, n))
     W1 = zc[N * n:(N + N1) * n].reshape((N1, n))
     k = (N + N1) * n
     phi, psi, delta, delta1 = zc[k:k + 4], zc[k + 4:k + 6], zc[k + 6], zc[k + 7]
-    if errors is None:
-        z_task = z[:m]
-        e, edot = task_errors(z_task, zd, dzd, J, v)
-        e_rate = edot
-    else:
-        z_task, e, edot, e_rate = z, errors[0], errors[1], errors[2]
-    Jp, vr, vr_dot, r, eN, X, regular = task_space_law(J, Jdot, M, C, G, e, e_rate, dzd, ddzd, g, gdot,
-                                                       part(values, bounds, _ALPHA), v)
-    force, dW, dphi, ddelta, xi, rho, nn = task_space_rates(
-        X, J, e, r, network_input_law(ddzd, dzd, zd, edot, q, v, g, gdot), v, W, phi, delta, values, bounds, bound_max)
+    status, force, dW, dphi, ddelta, xi, rho, nn, z_task, zd, e, eN, r, g = task_space_step(
+        t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, W, phi, delta,
+        values, bounds, bound_max)
+    gains = part(values, bounds, _STAGE_GAINS)
+    sigma_weights, sigma_bounds = gains[3], gains[4]
     I_d = force / part(values, bounds, _KM)                                    # eq. 29: K̂_m I_d = …
     if feedforward == _FILTER:  # the command filter: ζ̇ = İ̂_d = (I_d − ζ)/τ
         Id_rate = (I_d - zc[k + 8:k + 8 + n]) / part(values, bounds, _CURRENT_GAINS)[4]
@@ -329,31 +278,24 @@ def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given
         rate[k + 8:k + 8 + n] = Id_rate
     if want_signals:  # in the order of ProposedController.signal_layout
         j = n + k + 8 + (n if feedforward == _FILTER else 0)
-        j = _put(out, j, z_task)
-        j = _put(out, j, zd)
-        j = _put(out, j, e)
-        j = _put(out, j, eN)
-        j = _put(out, j, r)
-        j = _put(out, j, g)
-        j = _put(out, j, I_d)
-        j = _put(out, j, e1)
-        j = _put(out, j, force)
+        j = put(out, j, z_task)
+        j = put(out, j, zd)
+        j = put(out, j, e)
+        j = put(out, j, eN)
+        j = put(out, j, r)
+        j = put(out, j, g)
+        j = put(out, j, I_d)
+        j = put(out, j, e1)
+        j = put(out, j, force)
         w, w1 = W.ravel(), W1.ravel()
         out[j], out[j + 1], out[j + 2], out[j + 3] = rho, rho1, delta, delta1
         out[j + 4], out[j + 5] = math.sqrt(dot(w, w)), math.sqrt(dot(w1, w1))  # ‖Ŵ‖, ‖Ŵ₁‖
-        j = _put(out, j + 6, nn)
-        j = _put(out, j, nn1)
+        j = put(out, j + 6, nn)
+        j = put(out, j, nn1)
         out[j], out[j + 1] = xi.max(), xi1.max()
-        j = _put(out, j + 2, phi)
-        _put(out, j, psi)
-    return _REGULAR if regular else _SINGULAR
-
-
-@law
-def _put(out, j, x):
-    """Write ``x`` into ``out`` from ``j`` on; return where it ends."""
-    out[j:j + x.size] = x
-    return j + x.size
+        j = put(out, j + 2, phi)
+        put(out, j, psi)
+    return status
 
 
 @law
