@@ -1,0 +1,574 @@
+"""Monte Carlo robustness sweeps: many perturbed TRUE plants, every controller on each.
+
+A sweep of a :class:`~rled_redundant.scenario.Scenario` draws ``runs`` plants from the
+ranges of its ``[sweep]`` section (:class:`~rled_redundant.scenario.SweepSpec`): each link's
+mass and rotational inertia, the payload, each motor's L, R, K_m and k_v, and the
+amplitudes of T_d and K_d. Only the truth moves: the controller keeps the known model and
+motors the scenario gives it (``known_model``, ``motors.known_scale`` relative to the
+nominal motors), as a controller designed once for a nominal arm would, so the sweep
+measures robustness to the plant, not a model that follows it.
+
+Draw ``i`` of seed ``s`` uses the generator of ``SeedSequence(s).spawn(i + 1)[i]`` alone, so
+a row never depends on how many workers ran, in which order, or what ran before: the
+table (sorted by draw, then controller) is the same bit for bit apart from ``wall_time``.
+
+The runs go to a local process pool (default) or to an existing Dask cluster
+(``scheduler``). The parent process alone writes ``sweep.csv``: one ``os.write`` of a whole
+line then ``fsync`` per finished run, so an interrupted sweep keeps complete rows that
+``resume=True`` does not redo. At the end it rewrites the CSV sorted (temporary file, then
+``os.replace``), writes ``sweep.parquet`` when pyarrow is installed, and ``errors.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import multiprocessing
+import os
+import sys
+import threading
+import time
+import xml.etree.ElementTree as ET
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable, Iterable, Iterator
+
+import numpy as np
+
+from . import metrics
+from .exceptions import RledError
+from .model import InertialPerturbation, RobotModel
+from .plant import RLEDPlant
+from .results import COMPLETED
+from .scenario import Scenario, Setup, SweepSpec, build, load_scenario, scenario_from_dict
+from .simulator import simulate
+
+__all__ = ["Draw", "SweepError", "SweepProgress", "SweepResult", "draw", "build_draw", "run_draw", "sweep",
+           "progress_bar", "read_csv", "error_figure", "CSV_NAME", "PARQUET_NAME", "PLOT_NAME", "METADATA_NAME"]
+
+CSV_NAME = "sweep.csv"
+PARQUET_NAME = "sweep.parquet"
+PLOT_NAME = "errors.png"
+METADATA_NAME = "sweep.json"
+MOTOR_CONSTANTS = ("inductance", "resistance", "torque_constant", "back_emf_constant")
+_TEXT_COLUMNS = ("controller", "status")
+_INT_COLUMNS = ("draw", "seed")
+_LOST_RETRIES = 2
+_CONNECT_TIMEOUT = 20.0  # [s] to reach a Dask scheduler
+
+
+class SweepError(RledError):
+    """A sweep cannot start or resume (an existing table, a mismatch, an unreachable cluster)."""
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One drawn true plant.
+
+    Attributes:
+        index: the draw's index.
+        mass: link → factor on its mass [-].
+        inertia: link → factor on its rotational inertia [-].
+        payload: the payload mass [kg].
+        motors: motor constant (``inductance``, …) → per-joint factors [-].
+        torque_disturbance: factor on T_d [-].
+        voltage_disturbance: factor on K_d [-].
+    """
+
+    index: int
+    mass: dict[str, float]
+    inertia: dict[str, float]
+    payload: float
+    motors: dict[str, tuple[float, ...]]
+    torque_disturbance: float
+    voltage_disturbance: float
+
+    def perturbation(self) -> InertialPerturbation:
+        return InertialPerturbation(mass_scale=self.mass, inertia_scale=self.inertia, payload_mass=self.payload)
+
+    def columns(self) -> dict[str, float]:
+        """The drawn values, one table column each (joints numbered from 1)."""
+        out = {f"mass_{link}": f for link, f in self.mass.items()}
+        out.update({f"inertia_{link}": f for link, f in self.inertia.items()})
+        out["payload"] = self.payload
+        for name, factors in self.motors.items():
+            out.update({f"{name}_{j + 1}": f for j, f in enumerate(factors)})
+        out["torque_disturbance"] = self.torque_disturbance
+        out["voltage_disturbance"] = self.voltage_disturbance
+        return out
+
+    def apply(self, plant: RLEDPlant) -> RLEDPlant:
+        """``plant`` with this draw's model, motors and disturbances (friction kept)."""
+        motors = None if plant.motors is None else plant.motors.scaled(
+            **{name: np.asarray(f) for name, f in self.motors.items()})
+        return RLEDPlant(plant.model.perturbed(self.perturbation()), motors, friction=plant.friction,
+                         torque_disturbance=plant.torque_disturbance.scaled(self.torque_disturbance),
+                         voltage_disturbance=plant.voltage_disturbance.scaled(self.voltage_disturbance))
+
+
+def _varied_links(model: RobotModel) -> list[str]:
+    """The URDF's links with an <inertial>, in file order, less the payload link."""
+    payload = model._payload_link(InertialPerturbation())
+    root = ET.fromstring(model.urdf_text)
+    return [link.get("name") for link in root.findall("link")
+            if link.find("inertial") is not None and link.get("name") != payload]
+
+
+def draw(spec: SweepSpec, model: RobotModel, seed: int, index: int) -> Draw:
+    """Draw ``index`` of ``seed`` for the arm of ``model`` (its nominal, true model).
+
+    Every draw takes the same uniform numbers in the same order whatever the ranges (a fixed
+    range only maps them to one value), so narrowing one range leaves the others' values."""
+    if index < 0:
+        raise SweepError(f"A draw index is >= 0, got {index}.")
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(index),)))
+    links = _varied_links(model)
+    n = model.n
+
+    def take(name: str, k: int) -> list[float]:
+        low, high = getattr(spec, name)
+        return [float(low + (high - low) * u) for u in rng.random(k)]
+
+    mass = dict(zip(links, take("mass", len(links))))
+    inertia = dict(zip(links, take("inertia", len(links))))
+    payload = take("payload", 1)[0]
+    motors = {name: tuple(take(name, n)) for name in MOTOR_CONSTANTS}
+    td, kd = take("torque_disturbance", 1)[0], take("voltage_disturbance", 1)[0]
+    return Draw(index=int(index), mass=mass, inertia=inertia, payload=payload, motors=motors,
+                torque_disturbance=td, voltage_disturbance=kd)
+
+
+def _as_scenario(scenario: Scenario | dict | str | Path) -> Scenario:
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, dict):
+        return scenario_from_dict(scenario)
+    return load_scenario(scenario)
+
+
+def build_draw(scenario: Scenario | dict | str | Path, seed: int, index: int,
+               controller: str | None = None) -> tuple[Setup, Draw]:
+    """The setup of one run of a sweep: :func:`~rled_redundant.scenario.build` of ``scenario``
+    (with ``controller.kind = controller``), its plant replaced by draw ``index`` of ``seed``.
+    Simulate it to look at a row of a sweep closely (e.g. save and replay a diverging draw)."""
+    scenario = _as_scenario(scenario)
+    if controller is not None:
+        scenario = scenario.replace(**{"controller.kind": controller})
+    setup = build(scenario)
+    d = draw(scenario.sweep, setup.plant.model, seed, index)
+    # x0 stays valid: the inertials do not move the kinematics, and I(0) is the controller's
+    config = {**setup.config, "sweep_draw": {"seed": int(seed), **d.columns(), "draw": d.index}}
+    return replace(setup, plant=d.apply(setup.plant), config=config), d
+
+
+def _metric_columns(m: int, n: int) -> list[str]:
+    peaks = ("peak_current", "peak_voltage", "peak_current_after_1s", "peak_voltage_after_1s")
+    return [f"rmse_{i + 1}" for i in range(m)] + ["rmse_subtask"] + [f"{p}_{j + 1}" for p in peaks for j in range(n)]
+
+
+def _columns(draw_columns: Iterable[str], m: int, n: int) -> list[str]:
+    return ["draw", "controller", "seed", *draw_columns, *_metric_columns(m, n), "final_time", "wall_time", "status"]
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def run_draw(scenario: Scenario | dict | str | Path, seed: int, index: int, controller: str) -> dict:
+    """One row of a sweep: draw ``index`` of ``seed`` run with ``controller``.
+
+    Never raises for a run: a diverging run has the simulator's status, any exception
+    becomes ``status = "error: <type>: <message>"`` with the columns it did not reach NaN."""
+    started = time.perf_counter()
+    row: dict = {"draw": int(index), "controller": controller, "seed": int(seed)}
+    try:
+        setup, d = build_draw(scenario, seed, index, controller)
+        row.update(d.columns())
+        s = setup.scenario
+        results = simulate(setup.plant, setup.controller, setup.x0, s.simulation, config=setup.config)
+        values = {"rmse": metrics.rmse_per_coordinate(results), "peak_current": metrics.peak_abs(results, "I"),
+                  "peak_voltage": metrics.peak_abs(results, "U"),
+                  "peak_current_after_1s": metrics.peak_abs(results, "I", 1.0),
+                  "peak_voltage_after_1s": metrics.peak_abs(results, "U", 1.0)}
+        for key, vals in values.items():
+            row.update({f"{key}_{i + 1}": float(v) for i, v in enumerate(vals)})
+        row["rmse_subtask"] = float(metrics.rmse_subtask(results))
+        row["final_time"] = results.final_time
+        row["status"] = _one_line(results.status)
+    except Exception as exc:  # noqa: BLE001 — one run must never stop the sweep
+        row["status"] = _one_line(f"error: {type(exc).__name__}: {exc}")
+    row["wall_time"] = time.perf_counter() - started
+    return row
+
+
+def _task(args: tuple) -> dict:
+    return run_draw(*args)
+
+
+@dataclass(frozen=True)
+class SweepProgress:
+    """Reported after each finished run: ``done`` of ``total`` runs of this call, the ``row``,
+    ``failed`` (runs so far that did not complete), ``elapsed`` [s]."""
+
+    done: int
+    total: int
+    row: dict
+    failed: int
+    elapsed: float
+
+
+def progress_bar(event: SweepProgress) -> None:
+    """One stderr line, rewritten after each run."""
+    rate = event.done / event.elapsed if event.elapsed > 0 else 0.0
+    left = (event.total - event.done) / rate if rate > 0 else float("nan")
+    eta = f", ~{left:.0f} s left" if event.done < event.total and math.isfinite(left) else ""
+    print(f"\rsweep: {event.done}/{event.total} runs ({100 * event.done // max(event.total, 1)} %), "
+          f"{event.failed} not completed, {event.elapsed:.0f} s{eta}   ", end="", file=sys.stderr, flush=True)
+    if event.done == event.total:
+        print(file=sys.stderr, flush=True)
+
+
+@dataclass
+class SweepResult:
+    """What :func:`sweep` did.
+
+    Attributes:
+        rows: the table, sorted by draw then controller (resumed rows included).
+        columns: its columns, in order.
+        ran: runs simulated by this call (a resume skips the others).
+        missing: (draw, controller) whose worker was lost even after retries: no row;
+            ``resume=True`` runs them.
+        missing_reason: the last error of a lost worker ("" when none was lost).
+        wall_time: seconds this call took.
+        paths: ``"csv"``, ``"parquet"``, ``"plot"``, ``"metadata"`` → files written.
+    """
+
+    rows: list[dict]
+    columns: list[str]
+    ran: int = 0
+    missing: list[tuple[int, str]] = field(default_factory=list)
+    missing_reason: str = ""
+    wall_time: float = 0.0
+    paths: dict[str, Path] = field(default_factory=dict)
+
+    def survival(self) -> dict[str, tuple[int, int]]:
+        """controller → (runs completed, runs)."""
+        out: dict[str, list[int]] = {}
+        for row in self.rows:
+            tally = out.setdefault(row["controller"], [0, 0])
+            tally[0] += row["status"] == COMPLETED
+            tally[1] += 1
+        return {k: (v[0], v[1]) for k, v in out.items()}
+
+
+def _cell(value) -> str:
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+        return str(int(value))
+    return repr(float(value))  # shortest text that reads back to the same double
+
+
+def _csv_line(values: Iterable) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow([_cell(v) for v in values])
+    return buf.getvalue()
+
+
+def _parse(column: str, text: str):
+    if column in _TEXT_COLUMNS:
+        return text
+    if column in _INT_COLUMNS:
+        return int(text)
+    return float(text)
+
+
+def read_csv(path: str | Path) -> tuple[list[str], list[dict]]:
+    """The columns and rows of a sweep table, with its numbers as written (a last line
+    cut short by an interruption, or any row with the wrong number of fields, is dropped)."""
+    text = Path(path).read_text()
+    if not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    records = list(csv.reader(io.StringIO(text)))
+    if not records:
+        return [], []
+    columns, rows = records[0], []
+    for rec in records[1:]:
+        if len(rec) != len(columns):
+            continue
+        try:
+            rows.append({c: _parse(c, v) for c, v in zip(columns, rec)})
+        except ValueError:
+            continue
+    return columns, rows
+
+
+def _table_text(columns: list[str], rows: list[dict]) -> bytes:
+    return (_csv_line(columns) + "".join(_csv_line(r[c] for c in columns) for r in rows)).encode()
+
+
+def _append(fd: int, line: str) -> None:
+    data = line.encode()
+    while data:  # one write for a regular file; the loop only guards a short write
+        data = data[os.write(fd, data):]
+    os.fsync(fd)
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _normal(obj):
+    return json.loads(json.dumps(obj))
+
+
+def _sort(rows: list[dict], controllers: tuple[str, ...]) -> list[dict]:
+    order = {c: i for i, c in enumerate(controllers)}
+    return sorted(rows, key=lambda r: (r["draw"], order.get(r["controller"], len(order)), r["controller"]))
+
+
+def _run_serial(tasks: list[tuple]) -> Iterator[tuple[tuple, dict | BaseException]]:
+    for task in tasks:
+        yield task, _task(task)
+
+
+def _pool_context():
+    """fork where it is safe (Linux, no other thread to copy half-way): the workers start at
+    once, with everything imported; else forkserver (one import, then forks); else spawn."""
+    methods = multiprocessing.get_all_start_methods()
+    if sys.platform.startswith("linux") and "fork" in methods and threading.active_count() == 1:
+        return multiprocessing.get_context("fork")
+    if "forkserver" in methods:
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload([__name__])
+        return ctx
+    return multiprocessing.get_context("spawn")
+
+
+def _run_pool(tasks: list[tuple], workers: int) -> Iterator[tuple[tuple, dict | BaseException]]:
+    from concurrent.futures import as_completed
+
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context())
+    try:
+        futures = {pool.submit(_task, task): task for task in tasks}
+        for fut in as_completed(futures):
+            try:
+                yield futures[fut], fut.result()
+            except Exception as exc:  # noqa: BLE001 — a lost worker, not a run's failure
+                yield futures[fut], exc
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_dask(tasks: list[tuple], scheduler) -> Iterator[tuple[tuple, dict | BaseException]]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ImportError("A sweep on a Dask cluster needs Dask's distributed: "
+                          "pip install 'rled_redundant[sweep]' (or 'dask[distributed]').") from None
+    own = isinstance(scheduler, str)
+    if own:
+        try:
+            client = Client(scheduler, set_as_default=False, timeout=_CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(f"Cannot reach the Dask scheduler at '{scheduler}': {exc}. Give the address its "
+                             "scheduler prints (e.g. tcp://10.0.0.5:8786), or leave --scheduler out to run "
+                             "on this machine's cores.") from None
+    else:
+        client = scheduler
+    try:
+        futures = {client.submit(_task, task, pure=False): task for task in tasks}
+        for fut in as_completed(list(futures), loop=client.loop):
+            try:
+                yield futures[fut], fut.result()
+            except Exception as exc:  # noqa: BLE001 — a lost worker (KilledWorker, …)
+                yield futures[fut], exc
+            fut.release()
+    finally:
+        if own:
+            client.close()
+
+
+def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: float | None = None,
+          out: str | Path | None = None, workers: int | None = None, scheduler=None, resume: bool = False,
+          progress: Callable[[SweepProgress], None] | None = progress_bar) -> SweepResult:
+    """Run ``runs`` draws of ``scenario`` (a :class:`Scenario`, a TOML file or a shipped
+    name) with every controller of its ``[sweep]`` section.
+
+    Args:
+        horizon: final time of every run [s] (default: the scenario's).
+        out: folder for ``sweep.csv``, ``sweep.parquet``, ``errors.png``, ``sweep.json``;
+            ``None`` writes nothing.
+        workers: local processes (default ``os.cpu_count()``; 1 runs in this process).
+            They are forked (Linux, this process has no other thread) or else started by
+            multiprocessing's forkserver or spawn, which import the main script again: call
+            ``sweep`` from a script under ``if __name__ == "__main__":``.
+        scheduler: a Dask scheduler address (``"tcp://host:8786"``) or a
+            ``distributed.Client``; the runs go there instead of a local pool.
+        resume: finish the table in ``out``: the (draw, controller) rows it has are kept,
+            not rerun. Without it an existing table is an error, not overwritten.
+        progress: called after each run with a :class:`SweepProgress` (None: quiet).
+    """
+    started = time.perf_counter()
+    scenario = _as_scenario(scenario)
+    if horizon is not None:
+        scenario = scenario.replace(**{"simulation.horizon": float(horizon)})
+    if runs < 0:
+        raise SweepError(f"runs is the number of draws, >= 0; got {runs}.")
+    data = scenario.to_dict()
+    if scenario_from_dict(data) != scenario:
+        raise SweepError("This scenario does not survive Scenario.to_dict(), which the workers receive "
+                         "(a Python-callable subtask?); give it as data (a TOML file or plain values).")
+    controllers = scenario.sweep.controllers
+    nominal = build(scenario.replace(**{"controller.kind": controllers[0]}))  # a scenario error stops us here
+    for kind in controllers[1:]:
+        build(scenario.replace(**{"controller.kind": kind}))
+    model = nominal.plant.model
+    columns = _columns(draw(scenario.sweep, model, seed, 0).columns(), model.m, model.n)
+    meta = {"scenario": data, "seed": int(seed), "horizon": scenario.simulation.horizon,
+            "controllers": list(controllers), "columns": columns}
+
+    paths: dict[str, Path] = {}
+    rows: list[dict] = []
+    fd = None
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = {"csv": out / CSV_NAME, "metadata": out / METADATA_NAME}
+        rows = _start_table(paths, meta, resume)
+        fd = os.open(paths["csv"], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        if os.fstat(fd).st_size == 0:
+            _append(fd, _csv_line(columns))
+    elif resume:
+        raise SweepError("resume needs the folder of the table to finish: give out.")
+
+    have = {(r["draw"], r["controller"]) for r in rows}
+    pending = [(data, int(seed), d, c) for d in range(runs) for c in controllers if (d, c) not in have]
+    total, done, failed, reason = len(pending), 0, 0, ""
+    workers = max(1, int(workers or os.cpu_count() or 1))
+    try:
+        for _attempt in range(1 + _LOST_RETRIES):
+            if not pending:
+                break
+            if scheduler is not None:
+                results = _run_dask(pending, scheduler)
+            elif workers == 1 or len(pending) == 1:
+                results = _run_serial(pending)
+            else:
+                results = _run_pool(pending, min(workers, len(pending)))
+            lost = []
+            for task, row in results:
+                if isinstance(row, BaseException):
+                    lost.append(task)
+                    reason = _one_line(f"{type(row).__name__}: {row}")
+                    continue
+                row = {c: row.get(c, math.nan) for c in columns}
+                if fd is not None:
+                    _append(fd, _csv_line(row[c] for c in columns))
+                rows.append(row)
+                done += 1
+                failed += row["status"] != COMPLETED
+                if progress is not None:
+                    progress(SweepProgress(done=done, total=total, row=row, failed=failed,
+                                           elapsed=time.perf_counter() - started))
+            pending = lost
+    finally:
+        if fd is not None:
+            os.close(fd)
+
+    rows = _sort(rows, controllers)
+    if out is not None:
+        _write_atomic(paths["csv"], _table_text(columns, rows))
+        if _write_parquet(out / PARQUET_NAME, columns, rows):
+            paths["parquet"] = out / PARQUET_NAME
+        fig = error_figure(rows, controllers, title=f"{scenario.name}: {runs} draws, seed {seed}")
+        fig.savefig(out / PLOT_NAME, dpi=110)
+        paths["plot"] = out / PLOT_NAME
+    return SweepResult(rows=rows, columns=columns, ran=done, missing=[(t[2], t[3]) for t in pending],
+                       missing_reason=reason if pending else "", wall_time=time.perf_counter() - started,
+                       paths=paths)
+
+
+def _start_table(paths: dict[str, Path], meta: dict, resume: bool) -> list[dict]:
+    """The rows already in the table (resume), after checking they come from this sweep."""
+    csv_path, meta_path = paths["csv"], paths["metadata"]
+    if not csv_path.exists():
+        _write_atomic(meta_path, json.dumps(meta, indent=1).encode())
+        return []
+    if not resume:
+        raise SweepError(f"{csv_path} exists: pass resume=True (--resume) to finish that sweep, or choose "
+                         "another output folder (or delete it) to start a new one.")
+    if meta_path.exists():
+        old = json.loads(meta_path.read_text())
+        for key, label in (("seed", "seed"), ("horizon", "horizon"), ("scenario", "scenario")):
+            if _normal(old.get(key)) != _normal(meta[key]):
+                raise SweepError(f"Cannot resume {csv_path}: it was made with another {label} "
+                                 f"({old.get(key) if key != 'scenario' else 'its sweep.json differs'}); "
+                                 "resume with the same scenario, --seed and --horizon, or use another folder.")
+    columns, rows = read_csv(csv_path)
+    if columns and columns != meta["columns"]:
+        raise SweepError(f"Cannot resume {csv_path}: its columns are not this sweep's; use another folder.")
+    # rewrite without a line an interruption may have cut short, so appends start on a fresh line
+    _write_atomic(csv_path, _table_text(meta["columns"], rows))
+    _write_atomic(meta_path, json.dumps(meta, indent=1).encode())
+    return rows
+
+
+def _write_parquet(path: Path, columns: list[str], rows: list[dict]) -> bool:
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return False
+    types = {c: pa.string() if c in _TEXT_COLUMNS else pa.int64() if c in _INT_COLUMNS else pa.float64()
+             for c in columns}
+    table = pa.table({c: pa.array([r[c] for r in rows], type=types[c]) for c in columns})
+    tmp = path.with_name(f".{path.name}.tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+    return True
+
+
+def error_figure(rows: list[dict], controllers: Iterable[str] | None = None, *, title: str = ""):
+    """Histograms (top) and box plots (bottom) of each task coordinate's RMS error and the
+    subtask's, per controller, over the completed runs; the legend gives how many completed."""
+    from matplotlib.figure import Figure
+
+    controllers = list(controllers or dict.fromkeys(r["controller"] for r in rows))
+    names = [c for c in (rows[0] if rows else {}) if c.startswith("rmse_")]
+    fig = Figure(figsize=(4.2 * max(len(names), 1), 7.0), layout="constrained")
+    axes = fig.subplots(2, max(len(names), 1), squeeze=False)
+    for k, name in enumerate(names):
+        data = {c: np.array([r[name] for r in rows if r["controller"] == c and r["status"] == COMPLETED
+                             and math.isfinite(r[name])]) for c in controllers}
+        values = np.concatenate([v for v in data.values() if v.size] or [np.zeros(0)])
+        log = values.size > 0 and bool(np.all(values > 0)) and values.max() > 10 * values.min()
+        hist, box = axes[0, k], axes[1, k]
+        if values.size:
+            lo, hi = values.min(), values.max()
+            bins = (np.geomspace(lo, hi, 25) if log else np.linspace(lo, hi if hi > lo else lo + 1e-12, 25))
+            for c, v in data.items():
+                total = sum(r["controller"] == c for r in rows)
+                hist.hist(v, bins=bins, alpha=0.6, label=f"{c} ({v.size}/{total} completed)")
+            box.boxplot([data[c] if data[c].size else [np.nan] for c in controllers])
+            box.set_xticks(range(1, len(controllers) + 1), controllers)
+        if log:
+            hist.set_xscale("log")
+            box.set_yscale("log")
+        label = "subtask e_N [rad/s]" if name == "rmse_subtask" else f"task e({name[5:]}) [m]"
+        hist.set_xlabel(f"L²[{label}]")
+        hist.set_ylabel("runs")
+        if values.size:
+            hist.legend(fontsize="small")
+        box.set_ylabel(f"L²[{label}]")
+    if title:
+        fig.suptitle(title)
+    return fig
