@@ -23,15 +23,24 @@ from rled_redundant.urdf import (
 )
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
+PACKAGED = Path(__file__).resolve().parents[1] / "src" / "rled_redundant" / "robots"
 
 
+@pytest.mark.parametrize("folder", [ROBOTS, PACKAGED], ids=["robots", "package-data"])
 @pytest.mark.parametrize(("filename", "spec"), [("planar_3r.urdf", PAPER_3R), ("planar_4r.urdf", PLANAR_4R)])
-def test_committed_urdf_is_the_generator_output(filename, spec):
-    committed = (ROBOTS / filename).read_text(encoding="utf-8")
+def test_committed_urdf_is_the_generator_output(folder, filename, spec):
+    """Both copies (robots/ for people, the package's for `pip install` users, read by
+    resolve_robot without importing yourdfpy) are exactly what the generator writes."""
+    committed = (folder / filename).read_text(encoding="utf-8")
     assert committed == planar_arm_urdf(spec), (
-        f"robots/{filename} is stale: regenerate it with "
-        f"rled_redundant.urdf.write_planar_arm({spec.name.upper()}, 'robots/{filename}')"
+        f"{folder / filename} is stale: regenerate it with "
+        f"rled_redundant.urdf.write_planar_arm({spec.name.upper()}, '{folder / filename}')"
     )
+
+
+def test_shipped_names_resolve_to_the_generated_text():
+    assert resolve_robot("planar_3r")[0] == planar_arm_urdf(PAPER_3R)
+    assert resolve_robot("planar_4r")[0] == planar_arm_urdf(PLANAR_4R)
 
 
 def test_committed_3r_urdf_has_the_papers_arm():

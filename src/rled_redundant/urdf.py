@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import yourdfpy
 from lxml import etree
 
 from .exceptions import ParameterError, UrdfNotFoundError
@@ -86,11 +86,14 @@ PLANAR_4R = PlanarArmSpec(
 
 
 def planar_arm_urdf(spec: PlanarArmSpec) -> str:
-    """Return the URDF text of the planar arm described by ``spec``.
+    """Return the URDF text of the planar arm described by ``spec`` (written with yourdfpy,
+    imported here only: it costs about a second to import).
 
     Frames: ``base_link``, ``link1`` … ``linkN``, joints ``joint1`` … ``jointN`` about z,
     and a fixed ``tool`` frame at the tip of the last link holding the payload.
     """
+    import yourdfpy
+
     materials = [
         yourdfpy.Material(name=f"color{i + 1}", color=yourdfpy.Color(rgba=np.array(c)))
         for i, c in enumerate(spec.colors)
@@ -179,7 +182,9 @@ def _pose(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
     return pose
 
 
-def _sphere_visual(radius: float, material: str) -> yourdfpy.Visual:
+def _sphere_visual(radius: float, material: str):
+    import yourdfpy
+
     return yourdfpy.Visual(
         origin=_pose(),
         geometry=yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=radius)),
@@ -227,7 +232,8 @@ def resolve_robot(name_or_path: str | Path) -> tuple[str, list[str]]:
     """
     key = str(name_or_path)
     if key in _GENERATED:
-        return planar_arm_urdf(_GENERATED[key]), []
+        shipped = resources.files("rled_redundant.robots").joinpath(f"{key}.urdf")
+        return (shipped.read_text() if shipped.is_file() else planar_arm_urdf(_GENERATED[key])), []
     if key in _EXAMPLE_ROBOT_DATA:
         root = example_robot_data_dir()
         path = root / _EXAMPLE_ROBOT_DATA[key]
