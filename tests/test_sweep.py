@@ -113,6 +113,7 @@ def test_the_truth_moves_and_the_controllers_knowledge_stays():
 
 def test_ranges_and_controllers_come_from_the_scenario_file(tmp_path):
     text = (Path(sweep_module.__file__).parent / "scenarios" / "paper.toml").read_text()
+    text = text[: text.index("[sweep]")]  # paper.toml's own [sweep] (the defaults) is replaced
     path = tmp_path / "narrow.toml"
     path.write_text(text + '\n[sweep]\nmass = [1.0, 1.05]\npayload = 0.5\ncontrollers = ["baseline"]\n')
     result = sweep(path, 2, SEED, horizon=HORIZON, workers=1, progress=None)
