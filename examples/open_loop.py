@@ -21,24 +21,9 @@ import numpy as np  # noqa: E402
 
 from rled_redundant.model import GRAVITY_ALONG_AXES, GRAVITY_IN_PLANE, RobotModel  # noqa: E402
 from rled_redundant.motors import MotorParameters  # noqa: E402
+from rled_redundant.controllers import ConstantInput  # noqa: E402
 from rled_redundant.plant import RLEDPlant  # noqa: E402
-
-
-def simulate(plant: RLEDPlant, x0: np.ndarray, voltage: np.ndarray, horizon: float, dt: float):
-    """Fixed-step RK4 of ``ẋ = f(t, x, U)`` with a constant ``U``; returns ``(t, x)`` time-major."""
-    steps = int(np.ceil(horizon / dt))
-    t = np.linspace(0.0, steps * dt, steps + 1)
-    x = np.empty((steps + 1, x0.size))
-    x[0] = x0
-    f = plant.derivative
-    for k in range(steps):
-        tk, xk = t[k], x[k]
-        k1 = f(tk, xk, voltage)
-        k2 = f(tk + dt / 2, xk + dt / 2 * k1, voltage)
-        k3 = f(tk + dt / 2, xk + dt / 2 * k2, voltage)
-        k4 = f(tk + dt, xk + dt * k3, voltage)
-        x[k + 1] = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return t, x
+from rled_redundant.simulator import SimulationOptions, simulate  # noqa: E402
 
 
 def plot(t: np.ndarray, q: np.ndarray, current: np.ndarray, voltage: np.ndarray, title: str) -> plt.Figure:
@@ -73,8 +58,8 @@ def main(argv: Sequence[str] | None = None) -> Path:
     plant = RLEDPlant(model, motors)
     voltage = np.asarray(args.voltage, dtype=float)
     x0 = plant.initial_state(q0=[0.0, np.pi / 2, -np.pi / 2])
-    t, x = simulate(plant, x0, voltage, args.horizon, args.dt)
-    q, _, current = (np.stack(part, axis=0) for part in zip(*(plant.split(xk) for xk in x)))
+    res = simulate(plant, ConstantInput(voltage), x0, SimulationOptions(horizon=args.horizon, dt=args.dt))
+    t, q, current = res.t, res["q"], res["I"]
 
     arm = "vertical" if args.vertical else "horizontal"
     fig = plot(t, q, current, voltage, f"planar 3R, {arm} arm, open loop under constant voltages")

@@ -18,11 +18,13 @@ from typing import Sequence
 
 import numpy as np
 
+from rled_redundant.controllers import ConstantInput
 from rled_redundant.model import GRAVITY_ALONG_AXES, RobotModel
 from rled_redundant.motors import MotorParameters
 from rled_redundant.plant import RLEDPlant
 from rled_redundant.replay import export_html
 from rled_redundant.results import Results
+from rled_redundant.simulator import SimulationOptions, simulate
 
 ROBOT = {"urdf": "planar_3r", "tip_frame": "tool", "task": "planar",
          "gravity": list(GRAVITY_ALONG_AXES), "locked_joints": []}
@@ -34,22 +36,11 @@ def open_loop_run(horizon: float, dt: float, voltage: Sequence[float]) -> Result
     motors = MotorParameters.uniform(3, inductance=5.0, resistance=1.0, torque_constant=2.0, back_emf_constant=0.2)
     plant = RLEDPlant(model, motors)
     u = np.asarray(voltage, dtype=float)
-    steps = int(np.ceil(horizon / dt))
-    t = np.linspace(0.0, steps * dt, steps + 1)
-    x = np.empty((steps + 1, plant.nx))
-    x[0] = plant.initial_state(q0=[0.0, np.pi / 2, -np.pi / 2])
-    f = plant.derivative
-    for k in range(steps):
-        tk, xk = t[k], x[k]
-        k1 = f(tk, xk, u)
-        k2 = f(tk + dt / 2, xk + dt / 2 * k1, u)
-        k3 = f(tk + dt / 2, xk + dt / 2 * k2, u)
-        k4 = f(tk + dt, xk + dt * k3, u)
-        x[k + 1] = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    q = x[:, :3]
-    z = np.array([model.task_position(qk) for qk in q])
-    return Results(t=t, signals={"q": q, "v": x[:, 3:6], "I": x[:, 6:9], "z": z},
-                   config={"robot": ROBOT, "voltage": u.tolist(), "dt": dt})
+    x0 = plant.initial_state(q0=[0.0, np.pi / 2, -np.pi / 2])
+    res = simulate(plant, ConstantInput(u), x0, SimulationOptions(horizon=horizon, dt=dt))
+    res.signals["z"] = np.array([model.task_position(qk) for qk in res["q"]])
+    res.config.update(robot=ROBOT, voltage=u.tolist())
+    return res
 
 
 def main(argv: Sequence[str] | None = None) -> Path:

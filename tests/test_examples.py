@@ -33,19 +33,23 @@ def test_open_loop_example_saves_a_plot(tmp_path, extra, capsys):
 
 
 def test_open_loop_simulation_follows_the_voltages():
-    example = load_example("open_loop")
+    """The open-loop example's simulation: a constant-voltage run through the simulator."""
+    from rled_redundant.controllers import ConstantInput
     from rled_redundant.model import GRAVITY_ALONG_AXES, RobotModel
     from rled_redundant.motors import MotorParameters
     from rled_redundant.plant import RLEDPlant
+    from rled_redundant.simulator import SimulationOptions, simulate
 
     plant = RLEDPlant(RobotModel.from_urdf("planar_3r", gravity=GRAVITY_ALONG_AXES),
                       MotorParameters.uniform(3, inductance=5, resistance=1, torque_constant=2, back_emf_constant=0.2))
     voltage = np.array([2.0, -1.0, 0.5])
-    t, x = example.simulate(plant, plant.initial_state(np.zeros(3)), voltage, 0.1, 1e-3)
-    assert t[-1] == pytest.approx(0.1) and x.shape == (t.size, 9)
+    res = simulate(plant, ConstantInput(voltage), plant.initial_state(np.zeros(3)),
+                   SimulationOptions(horizon=0.1, dt=1e-3))
+    assert res.t[-1] == pytest.approx(0.1) and res["I"].shape == (res.t.size, 3)
+    np.testing.assert_array_equal(res["U"], np.tile(voltage, (res.t.size, 1)))
     # early on the arm moves slowly, so the currents follow the R–L step response up to back-EMF
-    assert np.allclose(x[-1, 6:], voltage / 1.0 * (1 - np.exp(-0.1 / 5.0)), rtol=5e-2)
-    assert np.array_equal(np.sign(x[-1, 6:]), np.sign(voltage))
+    assert np.allclose(res["I"][-1], voltage / 1.0 * (1 - np.exp(-0.1 / 5.0)), rtol=5e-2)
+    assert np.array_equal(np.sign(res["I"][-1]), np.sign(voltage))
 
 
 def test_replay_html_example_writes_a_page_and_replays_saved_results(tmp_path, capsys):
