@@ -220,3 +220,19 @@ def test_controller_and_plant_must_agree_on_what_drives_the_arm(arm):
         simulate(torque_plant, setup.controller, torque_plant.initial_state(setup.x0[:3]))
     with pytest.raises(ParameterError, match="outputs torques but the plant is driven by voltages"):
         simulate(setup.plant, DecayingPD(), setup.x0)
+
+
+def test_a_sampled_controller_too_slow_for_its_command_filter_is_refused():
+    """Forward Euler of the filter state between samples diverges for T ≥ 2τ_f (it did: 2.4 kA
+    at 26 ms with period 2 ms and τ_f = 1 ms); the simulator says so before running."""
+    from rled_redundant.exceptions import ParameterError
+    from rled_redundant.scenario import build, paper_scenario
+    from rled_redundant.simulator import SimulationOptions, simulate
+
+    setup = build(paper_scenario("g1").replace(**{"simulation.horizon": 0.01}))
+    assert setup.controller.max_sample_period == pytest.approx(2e-3)
+    with pytest.raises(ParameterError, match="twice the command filter"):
+        simulate(setup.plant, setup.controller, setup.x0,
+                 SimulationOptions(horizon=0.01, dt=1e-3, control_period=2))
+    res = simulate(setup.plant, setup.controller, setup.x0, SimulationOptions(horizon=0.01, dt=1e-3, control_period=1))
+    assert res.completed

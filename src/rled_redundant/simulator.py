@@ -72,6 +72,15 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
     if controller.output_kind == "torque" and plant.electric:
         raise ParameterError("This controller outputs torques but the plant is driven by voltages; "
                              "give the controller a motor_model (static motor model) or drop the plant's motors.")
+    if options.control_period is not None:
+        period = options.control_period * options.dt
+        limit = getattr(controller, "max_sample_period", None)
+        if limit is not None and period >= limit:
+            raise ParameterError(
+                f"A sampled controller at {period:g} s is unstable for this controller: its states are "
+                f"updated by forward Euler between samples, which needs a period below {limit:g} s "
+                f"(twice the command filter's time constant). Shorten control_period, or lengthen "
+                f"the filter time constant.")
     x0 = np.asarray(x0, dtype=float)
     plant.split(x0)
     n, nx = plant.n, plant.nx

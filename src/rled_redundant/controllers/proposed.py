@@ -170,6 +170,14 @@ class ProposedController:
                            phi=phi.copy(), psi=psi.copy())
         return ControlOutput(U, rate, signals)
 
+    @property
+    def max_sample_period(self) -> float | None:
+        """The longest controller sample period [s] a sampled run may use: the command filter's
+        state is updated by forward Euler between samples, stable only for T < 2τ_f."""
+        if self.feedforward is CurrentFeedforward.FILTER:
+            return 2.0 * self.filter_time_constant
+        return None
+
     def _desired_current_rate(self, t, q, v, current, W, phi, delta, dW, dphi, ddelta):
         """İ_d along the known model's prediction, by a central difference of eq. 29."""
         h = self.feedforward_step
