@@ -4,18 +4,24 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
+from .._numba import Pack, law, part
+from .._products import dot, mv
 from ..adaptation import Modifications, bound_rate, bound_regressor, delta_rate, weight_rate
 from ..exceptions import ParameterError
-from ..model import RobotModel
-from ..rbf import RBFNetwork
-from .task_space import TaskTerms, eq29_generalized_force, network_input, network_input_dim, task_space_terms
+from ..model import RobotModel, TaskKind
+from ..rbf import RBFNetwork, gaussian_basis
+from ..redundancy import JointLimitAvoidance, LinearSubtask, NoSubtask, joint_limit_subtask, linear_subtask
+from ..reference import CircleReference, SinusoidReference, circle_sample, sinusoid_sample
+from .task_space import TaskTerms, eq29, network_input, network_input_dim, task_space_terms
 
-__all__ = ["StateLayout", "ControlOutput", "Controller", "TaskSpaceStage", "TaskSpaceGains"]
+__all__ = ["StateLayout", "ControlOutput", "Controller", "TaskSpaceStage", "TaskSpaceGains", "SignalRow",
+           "task_space_rates"]
 
 
 class StateLayout:
@@ -50,13 +56,41 @@ class StateLayout:
         return z
 
 
+class SignalRow(Mapping):
+    """The signals of one controller evaluation as one flat vector, read by name.
+
+    A compiled controller step writes its signals in the order of ``layout`` (a
+    :class:`StateLayout`) into ``values``; the simulator logs such a row with one copy.
+    Vectors are views into ``values``, scalars are floats.
+    """
+
+    __slots__ = ("values", "layout")
+
+    def __init__(self, values: np.ndarray, layout: StateLayout) -> None:
+        self.values = values
+        self.layout = layout
+
+    def __getitem__(self, name: str):
+        value = self.layout.view(self.values, name)
+        return float(value) if self.layout.shapes[name] == () else value
+
+    def __iter__(self):
+        return iter(self.layout.shapes)
+
+    def __len__(self) -> int:
+        return len(self.layout.shapes)
+
+    def __contains__(self, name) -> bool:
+        return name in self.layout.shapes
+
+
 @dataclass(slots=True)
 class ControlOutput:
     """One evaluation of a controller: its command, its state rate, and what to log."""
 
     command: np.ndarray
     state_rate: np.ndarray
-    signals: dict[str, np.ndarray | float] | None = None
+    signals: Mapping[str, np.ndarray | float] | None = None
 
 
 class Controller(Protocol):
@@ -133,13 +167,19 @@ class TaskSpaceStage:
 
     The proposed controller divides its output by K̂_m to get I_d; the baseline applies it
     as a torque. One implementation serves both.
+
+    Its :attr:`pack` holds the gains and the first network for the compiled laws and, for a
+    position task with a shipped reference (sinusoid, circle) or a shipped joint-space subtask
+    (none, linear, joint limits), their parameters, so that a fused controller step samples
+    and evaluates them itself, with their own laws (:func:`inlined_reference`,
+    :func:`inlined_subtask`); other references and subtasks are called from Python.
     """
 
     def __init__(self, known: RobotModel, reference, subtask, gains: TaskSpaceGains,
                  network: RBFNetwork, modifications: Modifications = Modifications()):
         self.known = known
-        self.reference = reference
-        self.subtask = subtask
+        self._reference = reference
+        self._subtask = subtask
         self.gains = gains.sized(known.m, known.n)
         self.network = network
         self.modifications = modifications
@@ -153,18 +193,44 @@ class TaskSpaceStage:
                 f"The first network takes y = [z̈_d, ż_d, z_d, ė, q, q̇, g, ġ] of 4m + 4n = {expected} "
                 f"entries, but its centres have {network.input_dim}.")
 
+        net, mods = network, modifications
+        self.pose = known.task is TaskKind.POSE
+        self.bound_max = None if mods.bound_max is None else float(mods.bound_max)
+        g = self.gains
+        self.reference_code, reference_parts = _inlined_reference_parts(reference, self.pose)
+        self.subtask_code, subtask_parts = _inlined_subtask_parts(subtask, known)
+        self.parts = (g.alpha, g.K1, g.phi0, net.centers, net._inv_denominator, net.input_scale, net.input_offset,
+                      (g.gamma_W, g.gamma_phi, g.gamma_delta, mods.sigma_weights, mods.sigma_bounds, mods.delta_floor),
+                      (self.reference_code, self.subtask_code), *reference_parts, *subtask_parts)
+        self.pack = Pack(*self.parts)
+        self._samples: dict[float, tuple] = {}
+
+    @property
+    def reference(self):
+        """The desired trajectory (fixed at construction: the pack may hold its parameters)."""
+        return self._reference
+
+    @property
+    def subtask(self):
+        """The subtask (fixed at construction, as the reference)."""
+        return self._subtask
+
+    def reference_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``reference.sample(t)``, remembered for the last two instants: an RK4 step samples
+        at t, t + h/2 twice and t + h, the next step's first instant."""
+        sample = self._samples.get(t)
+        if sample is None:
+            if len(self._samples) > 1:
+                self._samples.pop(next(iter(self._samples)))
+            sample = self._samples[t] = self.reference.sample(t)
+        return sample
+
     def evaluate(self, t, q, v, W, phi, delta):
         """Return ``(force, dW, dphi, ddelta, terms, xi, rho)`` — eqs. 29, 35, 37 and δ̇ = −γδ."""
-        g, mods = self.gains, self.modifications
-        terms: TaskTerms = task_space_terms(self.known, self.reference, self.subtask, g.alpha, t, q, v)
-        xi = self.network.basis(network_input(terms, q, v))
-        B = bound_regressor(v)
-        rho = float(B @ phi)                                                    # eq. 28, ρ̂ = Bᵀφ̂
-        force = eq29_generalized_force(terms, g.K1, W.T @ xi, rho, delta)       # eq. 29
-        dW = weight_rate(g.gamma_W, xi, terms.r, W, mods.sigma_weights)         # eq. 35
-        r_norm = math.sqrt(float(terms.r @ terms.r))
-        dphi = bound_rate(g.gamma_phi, B, r_norm, phi, g.phi0, mods.sigma_bounds, mods.bound_max)  # eq. 37
-        ddelta = delta_rate(g.gamma_delta, delta, mods.delta_floor)            # δ̇ = −γδ
+        terms: TaskTerms = task_space_terms(self.known, self.reference, self.subtask, self.gains.alpha, t, q, v)
+        force, dW, dphi, ddelta, xi, rho, _ = task_space_rates(
+            terms.X, terms.J, terms.e, terms.r, network_input(terms, q, v), v, np.ascontiguousarray(W),
+            np.ascontiguousarray(phi), float(delta), self.pack.values, self.pack.bounds, self.bound_max)
         return force, dW, dphi, ddelta, terms, xi, rho
 
     def to_dict(self) -> dict:
@@ -176,3 +242,93 @@ class TaskSpaceStage:
 def task_signals(terms: TaskTerms) -> dict:
     return {"z": terms.z, "z_d": terms.zd, "e": terms.e, "e_N": terms.eN, "r": terms.r,
             "g": terms.g}
+
+
+# the parts of TaskSpaceStage.pack (the first parts of ProposedController's), in their order
+(_ALPHA, _K1, _PHI0, _CENTERS, _INV_DENOMINATOR, _INPUT_SCALE, _INPUT_OFFSET, _STAGE_GAINS, _INLINED, _REFERENCE,
+ _SUBTASK) = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 13)
+STAGE_PARTS = 16  # four parts for the reference, three for the subtask
+
+# what the pack holds of the reference and the subtask (part _INLINED)
+_PYTHON, _SINUSOID, _CIRCLE = 0, 1, 2
+_NO_SUBTASK, _LINEAR, _JOINT_LIMITS = 1, 2, 3
+
+
+def _inlined_reference_parts(reference, pose: bool):
+    none = np.zeros(0)
+    if not pose and type(reference) is SinusoidReference:
+        r = reference
+        return _SINUSOID, (r.center, r.amplitude, r.frequency, r.phase)
+    if not pose and type(reference) is CircleReference:
+        r = reference
+        b = r.radius if r.radius2 is None else r.radius2
+        return _CIRCLE, (r.center, r._u, r._w, (r.radius, b, r.frequency, r.phase))
+    return _PYTHON, (none, none, none, none)
+
+
+def _inlined_subtask_parts(subtask, known):
+    none = np.zeros(0)
+    if type(subtask) is NoSubtask:
+        return _NO_SUBTASK, (none, none, none)
+    if type(subtask) is LinearSubtask and subtask.matrix.shape == (known.n, known.n):
+        return _LINEAR, (subtask.matrix, subtask.offset, none)
+    if type(subtask) is JointLimitAvoidance and subtask.applies_to(known):
+        return _JOINT_LIMITS, (known.lower_limits, known.upper_limits, (subtask.gain,))
+    return _PYTHON, (none, none, none)
+
+
+@law
+def inlined_reference(t, values, bounds):
+    """``(z_d, ż_d, z̈_d)`` at t of the reference a stage pack holds (reference code ≠ 0)."""
+    if part(values, bounds, _INLINED)[0] == _SINUSOID:
+        return sinusoid_sample(t, part(values, bounds, _REFERENCE), part(values, bounds, _REFERENCE + 1),
+                               part(values, bounds, _REFERENCE + 2), part(values, bounds, _REFERENCE + 3))
+    c = part(values, bounds, _REFERENCE + 3)
+    return circle_sample(t, part(values, bounds, _REFERENCE), part(values, bounds, _REFERENCE + 1),
+                         part(values, bounds, _REFERENCE + 2), c[0], c[1], c[2], c[3])
+
+
+@law
+def inlined_subtask(q, v, values, bounds):
+    """``(g, ġ)`` of the subtask a stage pack holds (subtask code ≠ 0)."""
+    code = part(values, bounds, _INLINED)[1]
+    n = q.size
+    if code == _NO_SUBTASK:
+        zero = np.zeros(n)
+        return zero, zero
+    if code == _LINEAR:
+        return linear_subtask(part(values, bounds, _SUBTASK).reshape((n, n)), part(values, bounds, _SUBTASK + 1), q, v)
+    return joint_limit_subtask(part(values, bounds, _SUBTASK), part(values, bounds, _SUBTASK + 1),
+                               part(values, bounds, _SUBTASK + 2)[0], q, v)
+
+
+@law
+def network_parts(values, bounds, first):
+    """``(centres, 1/(kσ²), input scale, input offset)`` of an RBF network stored as parts
+    ``first`` to ``first + 3`` of a pack."""
+    inv_denominator = part(values, bounds, first + 1)
+    scale = part(values, bounds, first + 2)
+    centers = part(values, bounds, first).reshape((inv_denominator.size, scale.size))
+    return centers, inv_denominator, scale, part(values, bounds, first + 3)
+
+
+@law
+def task_space_rates(X, J, e, r, y, v, W, phi, delta, values, bounds, bound_max):
+    """Step 1 after the task-space terms: ``(force, Ŵ̇, φ̂̇, δ̇, ξ, ρ̂, Ŵᵀξ)`` — eq. 29 with
+    the rates of eqs. 35, 37 and δ̇ = −γδ, for the network input y; the gains are the
+    parts of a :class:`TaskSpaceStage` pack."""
+    K1, phi0 = part(values, bounds, _K1), part(values, bounds, _PHI0)
+    gains = part(values, bounds, _STAGE_GAINS)
+    gamma_W, gamma_phi, gamma_delta, sigma_weights, sigma_bounds, delta_floor = (
+        gains[0], gains[1], gains[2], gains[3], gains[4], gains[5])
+    centers, inv_denominator, scale, offset = network_parts(values, bounds, _CENTERS)
+    xi = gaussian_basis(y, centers, inv_denominator, scale, offset)
+    B = bound_regressor(v)
+    rho = dot(B, phi)                                                          # eq. 28, ρ̂ = Bᵀφ̂
+    nn = mv(W.T, xi)
+    force = eq29(X, K1, r, J, e, nn, rho, delta)                               # eq. 29
+    dW = weight_rate(gamma_W, xi, r, W, sigma_weights)                         # eq. 35
+    r_norm = math.sqrt(dot(r, r))
+    dphi = bound_rate(gamma_phi, B, r_norm, phi, phi0, sigma_bounds, bound_max)  # eq. 37
+    ddelta = delta_rate(gamma_delta, delta, delta_floor)                      # δ̇ = −γδ
+    return force, dW, dphi, ddelta, xi, rho, nn
