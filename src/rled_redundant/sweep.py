@@ -455,12 +455,13 @@ def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: flo
     total, done, failed, reason = len(pending), 0, 0, ""
     workers = max(1, int(workers or os.cpu_count() or 1))
     try:
-        for _attempt in range(1 + _LOST_RETRIES):
+        for attempt in range(1 + _LOST_RETRIES):
             if not pending:
                 break
             if scheduler is not None:
                 results = _run_dask(pending, scheduler)
-            elif workers == 1 or len(pending) == 1:
+            elif workers == 1 or (len(pending) == 1 and attempt == 0):
+                # a run that killed its worker is never retried in this process: it would kill the sweep
                 results = _run_serial(pending)
             else:
                 results = _run_pool(pending, min(workers, len(pending)))
