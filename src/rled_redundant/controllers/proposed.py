@@ -38,10 +38,10 @@ from ..motors import MotorParameters
 from ..rbf import RBFNetwork, gaussian_basis
 from .base import (
     _ALPHA, _INV_DENOMINATOR, _STAGE_GAINS, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains,
-    TaskSpaceStage, inlined_reference, inlined_subtask, network_parts, task_space_rates,
+    TaskSpaceStage, _MANIPULABILITY, inlined_reference, inlined_subtask, network_parts, task_space_rates,
 )
 from ..exceptions import SingularConfigurationError
-from ..redundancy import _singular_message, manipulability
+from ..redundancy import MANIPULABILITY_FLOOR, _singular_message, manipulability
 from .task_space import _pose_errors, network_input_law, task_errors, task_space_law
 
 __all__ = ["CurrentFeedforward", "CurrentLoopGains", "ProposedController"]
@@ -139,6 +139,9 @@ class ProposedController:
                          (cg.gamma_W1, cg.gamma_psi, cg.gamma_delta1, modifications.delta1_floor, filter_time_constant))
         self._feedforward = _FEEDFORWARD[self.feedforward]
         self._sizes = (n + self.layout.size, n + self.layout.size + self.signal_layout.size)
+        stage = self.stage
+        self._python_reference, self._python_subtask = not stage.reference_code, not stage.subtask_code
+        self._joint_jacobians = stage.subtask_code == _MANIPULABILITY
         self._lyapunov_slices = tuple(self.signal_layout.slices[k] for k in ("e", "r", "e1"))
         g = self.stage.gains
         self._lyapunov_gains = np.array([g.gamma_W, current_gains.gamma_W1, g.gamma_phi, current_gains.gamma_psi,
@@ -169,24 +172,32 @@ class ProposedController:
             _, dW, dphi, ddelta, *_ = stage.evaluate(t, q, v, W, phi, delta)
             Id_rate = self._desired_current_rate(t, q, v, current, W, phi, delta, dW, dphi, ddelta)
         M, C, G, J6, Jdot6, tip = known.frame_dynamics(q, v)
-        samples = None if stage.reference_code else np.stack(stage.reference_at(t))
-        g, gdot = (None, None) if stage.subtask_code else stage.subtask.evaluate(known, q, v)
+        samples = np.stack(stage.reference_at(t)) if self._python_reference else None
+        g, gdot = stage.subtask.evaluate(known, q, v) if self._python_subtask else (None, None)
         if stage.pose:
             mt = ModelTerms(z=tip.translation.copy(), rotation=tip.rotation, J=J6, Jdot=Jdot6)
             z, *errors = _pose_errors(mt, stage.reference, samples[0], samples[1], J6, v)
             errors = np.stack(errors)
         else:
             z, errors = tip.translation, None
-        out = np.empty(self._sizes[want_signals])
+        Jw = known.joint_jacobians() if self._joint_jacobians else None
+        sizes = self._sizes
+        out = np.empty(sizes[want_signals])
+        pack = self.pack
         try:
-            regular = proposed_step(float(t), J6, Jdot6, M, C, G, z, errors, samples, g, gdot, q, v, current, zc,
-                                    self.pack.values, self.pack.bounds, stage.bound_max, self._feedforward, Id_rate,
-                                    want_signals, out)
+            status = proposed_step(float(t), J6, Jdot6, M, C, G, z, errors, samples, g, gdot, Jw, q, v, current, zc,
+                                   pack.values, pack.bounds, stage.bound_max, self._feedforward, Id_rate,
+                                   want_signals, out)
         except np.linalg.LinAlgError:
-            regular = False
-        if not regular:
-            raise SingularConfigurationError(_singular_message(manipulability(J6[known.task.rows])))
-        n, end = known.n, self._sizes[0]
+            status = _SINGULAR
+        if status:
+            det = manipulability(J6[known.task.rows])
+            if status == _SINGULAR:
+                raise SingularConfigurationError(_singular_message(det))
+            raise SingularConfigurationError(
+                f"det(J Jᵀ) = {det:.3g} at q = {q}: the arm is at a singularity, the manipulability "
+                f"gradient is undefined there. Start from a configuration away from it.")
+        n, end = known.n, sizes[0]
         return ControlOutput(out[:n], out[n:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
 
     @property
@@ -223,6 +234,7 @@ class ProposedController:
 
 
 _NONE, _MODEL, _FILTER = 0, 1, 2
+_REGULAR, _SINGULAR, _SINGULAR_GRADIENT = 0, 1, 2  # what proposed_step returns
 _FEEDFORWARD = {CurrentFeedforward.NONE: _NONE, CurrentFeedforward.MODEL: _MODEL, CurrentFeedforward.FILTER: _FILTER}
 
 # the parts of ProposedController.pack after the TaskSpaceStage's, in their order
@@ -257,16 +269,18 @@ def current_loop_law(I_d, current, q, v, r, W1, psi, delta1, Id_rate, values, bo
 
 
 @law
-def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, q, v, current, zc, values, bounds,
-                  bound_max, feedforward, Id_rate_model, want_signals, out):
+def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, current, zc,
+                  values, bounds, bound_max, feedforward, Id_rate_model, want_signals, out):
     """One evaluation of :class:`ProposedController` at t: from the known model's terms (J6,
     J̇6: the tip's 6-D frame Jacobian and its rate, of which the task takes the first m
     rows), write ``[U, ż_c, signals]`` into ``out`` (the signals in the order of its
-    ``signal_layout``, if wanted); return whether J Jᵀ was regular.
+    ``signal_layout``, if wanted); return _REGULAR, or _SINGULAR (J Jᵀ) or
+    _SINGULAR_GRADIENT (the manipulability gradient is undefined), with ``out`` unfinished.
 
     The reference and the subtask come from the pack (``samples``, ``g_given`` None) or,
     evaluated in Python, from ``samples`` (rows z_d, ż_d, z̈_d) and ``g_given``,
-    ``gdot_given`` (see :class:`TaskSpaceStage`). Position tasks pass ``errors = None`` (the
+    ``gdot_given`` (see :class:`TaskSpaceStage`); the manipulability gradient takes the
+    model's world ``joint_jacobians`` (None for other subtasks). Position tasks pass ``errors = None`` (the
     errors come from ``z``, the tip position); the pose task passes the rows
     ``[e, ė, de/dt]`` of ``_pose_errors``. ``Id_rate_model`` is İ̂_d for the MODEL
     feedforward, else None."""
@@ -278,7 +292,9 @@ def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given
     else:
         zd, dzd, ddzd = samples[0], samples[1], samples[2]
     if g_given is None:
-        g, gdot = inlined_subtask(q, v, values, bounds)
+        g, gdot, det = inlined_subtask(q, v, values, bounds, joint_jacobians, z)
+        if not det > MANIPULABILITY_FLOOR:
+            return _SINGULAR_GRADIENT
     else:
         g, gdot = g_given, gdot_given
     gains = part(values, bounds, _STAGE_GAINS)
@@ -338,7 +354,7 @@ def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given
         out[j], out[j + 1] = xi.max(), xi1.max()
         j = _put(out, j + 2, phi)
         _put(out, j, psi)
-    return regular
+    return _REGULAR if regular else _SINGULAR
 
 
 @law
