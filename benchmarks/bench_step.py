@@ -12,7 +12,7 @@ best of N:
   logging, checks), from an instrumented run (the split adds a little overhead of its own);
 * the floor: the bare Pinocchio calls one step makes (the same calls on the same data,
   timed in a tight loop with no Python logic around them: what RobotModel.frame_dynamics
-  and the plant call), and the ratio step / floor;
+  and the plant call), and the ratio step (of the uninstrumented run) / floor;
 * the peak resident memory (RSS) of the process and the size of the logs it returned.
 
 Then the memory with ``log_every``, the `rled-redundant run paper` command after import,
@@ -210,10 +210,9 @@ def main(argv=None) -> int:
                     f"{r['wall'] / r['steps'] * us:9.1f}")
             if horizon == main_horizon:
                 s = _in_subprocess(name, case, horizon, True, repeat)
-                step = s["plant_per_step"] + s["controller_per_step"] + s["other_per_step"]
                 line += (f" {s['plant_per_step'] * us:6.1f} {s['controller_per_step'] * us:6.1f} "
                          f"{s['other_per_step'] * us:6.1f} {s['floor_per_step'] * us:6.1f} "
-                         f"{step / s['floor_per_step']:5.1f}")
+                         f"{r['wall'] / r['steps'] / s['floor_per_step']:5.1f}")
             else:
                 line += " " * 34
             print(line + f" {r['rss_mb']:6.0f} {r['logs_mb']:7.1f}  {r['status']}", flush=True)
