@@ -14,6 +14,7 @@ parameters (:class:`InertialPerturbation`), built by Pinocchio in the same way
 from __future__ import annotations
 
 import enum
+import functools
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -319,6 +320,34 @@ class RobotModel:
         placement = _frame_placement(model, data, tip)
         return M, C, G, _frame_jacobian(model, data, tip, _LWA), _frame_jacobian_rate(model, data, tip, _LWA), placement
 
+    def frame_dynamics_function(self):
+        """:meth:`frame_dynamics` as a plain function ``(q, q̇) -> (M, C, G, J6, J̇6, tip
+        translation)`` with this model's choices (gravity, Pinocchio's crba layout) made once,
+        for the simulation step; the translation keeps its placement alive."""
+        if not self._crba_symmetric:
+            return lambda q, v: self._translation(self.frame_dynamics(q, v))
+        model, data, tip, no_gravity = self.model, self.data, self.tip_id, self._no_gravity
+        crba, coriolis, placement, jacobian, jacobian_rate, lwa = (
+            _crba, _coriolis, _frame_placement, _frame_jacobian, _frame_jacobian_rate, _LWA)
+        if self._has_gravity:
+            gravity = _gravity
+
+            def frame_dynamics(q, v):
+                M, G, C = crba(model, data, q), gravity(model, data, q), coriolis(model, data, q, v)
+                return (M, C, G, placement(model, data, tip).translation, jacobian(model, data, tip, lwa),
+                        jacobian_rate(model, data, tip, lwa))
+        else:
+            def frame_dynamics(q, v):
+                M, C = crba(model, data, q), coriolis(model, data, q, v)
+                return (M, C, no_gravity, placement(model, data, tip).translation, jacobian(model, data, tip, lwa),
+                        jacobian_rate(model, data, tip, lwa))
+        return frame_dynamics
+
+    @staticmethod
+    def _translation(terms):
+        M, C, G, J6, Jdot6, placement = terms
+        return M, C, G, placement.translation, J6, Jdot6
+
     def _tip_jacobians(self):
         """J, J̇ of the task and the tip placement, from the joint Jacobians already in ``data``."""
         model, data, tip, rows = self.model, self.data, self.tip_id, self._rows
@@ -388,6 +417,11 @@ class RobotModel:
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q̈ from eq. 6 with the given net joint torque (articulated-body algorithm)."""
         return pin.aba(self.model, self.data, q, v, tau)
+
+    def forward_dynamics_function(self):
+        """:meth:`forward_dynamics` as a plain function ``(q, q̇, τ) -> q̈`` bound to this
+        model's data (no method lookup per call, for the simulation step)."""
+        return functools.partial(pin.aba, self.model, self.data)
 
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
         return float(pin.computeKineticEnergy(self.model, self.data, q, v))

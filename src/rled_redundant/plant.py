@@ -250,6 +250,14 @@ class RLEDPlant:
         out[n:2 * n] = self.model.forward_dynamics(x[:n], x[n:2 * n], out[n:2 * n])  # eq. 6
         return out
 
+    @property
+    def fused_rate(self):
+        """``(constants, forward_dynamics)`` for the simulator's fused stage: ẋ of
+        :meth:`derivative` is :func:`plant_rate` ``(t, x, u, *constants, out)`` (which a
+        controller's closed-loop law calls) followed by
+        ``out[n:2n] = forward_dynamics(q, q̇, out[n:2n])``."""
+        return (self._values, self._bounds), self.model.forward_dynamics_function()
+
     def limits_hit(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per motor: is the voltage limit clipping ``u``; is the current at its limit."""
         n = self.n

@@ -25,7 +25,8 @@ from typing import Callable
 import numpy as np
 
 from ._numba import law
-from .controllers.base import SignalRow
+from ._products import dot
+from .controllers.base import SINGULAR, ControlOutput, SignalRow
 from .exceptions import ParameterError, SimulationDiverged
 from .plant import RLEDPlant
 from .results import COMPLETED, Results
@@ -102,21 +103,51 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
     started = time.perf_counter()
     evaluate, derivative = controller.evaluate, plant.derivative
     s = np.concatenate([x0, zc])  # the joint state (x_plant, z_controller), stepped in place
+    nz = s.size - nx
     stage = np.empty_like(s)  # the state an RK4 stage is evaluated at
-    k1, k2, k3, k4 = (np.empty_like(s) for _ in range(4))
 
     def views(buffer):
         return buffer[:n], buffer[n:2 * n], buffer[2 * n:nx] if electric else None, buffer[:nx], buffer[nx:]
 
     at_s, at_stage = views(s), views(stage)
-    k1x, k2x, k3x, k4x = k1[:nx], k2[:nx], k3[:nx], k4[:nx]
+    fused = getattr(controller, "fused_step", None) if options.control_period is None else None
+    signal_size = controller.signal_layout.size if fused is not None else 0
+    # per RK4 stage i: the joint-state rate k_i = [ẋ, ż_c], followed (fused) by the signals
+    buffers = [np.empty(s.size + signal_size) for _ in range(4)]
+    k1, k2, k3, k4 = ks = [b[:s.size] for b in buffers]
+    kxs = [k[:nx] for k in ks]
 
-    def joint_rate(t, at, k, kx, want=False):
-        q, v, current, x, z = at
-        out = evaluate(t, q, v, current, z, want)
-        derivative(t, x, out.command, kx)
-        k[nx:] = out.state_rate
-        return out
+    if fused is None:
+        def joint_rate(t, at, i, want=False):
+            q, v, current, x, z = at
+            out = evaluate(t, q, v, current, z, want)
+            derivative(t, x, out.command, kxs[i])
+            ks[i][nx:] = out.state_rate
+            return out
+    else:
+        # The fused stage: the controller's compiled law writes its command and ż_c (and the
+        # signals) straight into the stage's buffers, the plant's compiled law ẋ but q̈, and
+        # Pinocchio's ABA q̈ — evaluate() and derivative() without their Python wrappers.
+        law, constants = fused
+        (pv, pb), forward_dynamics = plant.fused_rate
+        step_inputs = controller.stage.step_inputs_function()
+        check, layout = controller.stage.check, controller.signal_layout
+        commands = [np.empty(n) for _ in range(4)]
+        outs = [b[nx:] for b in buffers]  # [ż_c, signals]
+        qdds = [k[n:2 * n] for k in ks]
+
+        def joint_rate(t, at, i, want=False):
+            q, v, current, x, z = at
+            inputs = step_inputs(t, q, v)
+            command, out, qdd = commands[i], outs[i], qdds[i]
+            try:  # the controller's law, then the plant's: q̇, İ, and the net torque in q̈'s place
+                status = law(t, *inputs, q, v, current, z, *constants, want, command, out, pv, pb, x, kxs[i])
+            except np.linalg.LinAlgError:
+                status = SINGULAR
+            if status:
+                check(status, inputs[0], q)
+            qdd[:] = forward_dynamics(q, v, qdd)  # eq. 6
+            return ControlOutput(command, out[:nz], SignalRow(out[nz:], layout)) if want else None
 
     log = _Log(steps // options.log_every + 1, plant, controller)
     vmax, imax, emax = float(options.max_joint_velocity), float(options.max_current), float(options.max_task_error)
@@ -128,7 +159,7 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
     for step in range(steps + 1):
         t = step * dt
         if options.control_period is None:
-            out = joint_rate(t, at_s, k1, k1x, True)
+            out = joint_rate(t, at_s, 0, True)
         else:
             if step % options.control_period == 0:
                 held = evaluate(t, *at_s[:3], at_s[4], True)
@@ -143,14 +174,14 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
             break
         if options.control_period is None:
             rk4_stage(s, k1, dt / 2, stage)
-            joint_rate(t + dt / 2, at_stage, k2, k2x)
+            joint_rate(t + dt / 2, at_stage, 1)
             rk4_stage(s, k2, dt / 2, stage)
-            joint_rate(t + dt / 2, at_stage, k3, k3x)
+            joint_rate(t + dt / 2, at_stage, 2)
             rk4_stage(s, k3, dt, stage)
-            joint_rate(t + dt, at_stage, k4, k4x)
+            joint_rate(t + dt, at_stage, 3)
             state = rk4_combine(s, k1, k2, k3, k4, dt, nx, n, electric, vmax, imax)
         else:
-            _rk4_held(derivative, s, nx, t, dt, held, stage, k1x, k2x, k3x, k4x)
+            _rk4_held(derivative, s, nx, t, dt, held, stage, *kxs)
             state = state_check(s, nx, n, electric, vmax, imax)
         if lim is not None:
             s[2 * n:nx] = np.clip(s[2 * n:nx], -lim, lim)
@@ -195,12 +226,12 @@ class _Log:
             if isinstance(signals, SignalRow):
                 self.layout = signals.layout
                 self.rows = np.empty((self.capacity, signals.values.size))
-        self.t[k] = t
-        self.x[k] = s[:nx]
-        self.command[k] = out.command
         if self.rows is not None:
-            self.rows[k] = signals.values
+            record_row(k, t, s, out.command, signals.values, self.t, self.x, self.command, self.rows)
         else:
+            self.t[k] = t
+            self.x[k] = s[:nx]
+            self.command[k] = out.command
             for name, value in (signals or {}).items():
                 if name not in self.named:
                     value = np.asarray(value)
@@ -241,6 +272,16 @@ def _columns(rows: np.ndarray, layout, name: str) -> np.ndarray:
     """Signal ``name`` of every logged row, shape (K, *shape), a new contiguous array."""
     where = layout.slices[name]
     return np.ascontiguousarray(rows[:, where]).reshape(rows.shape[0], *layout.shapes[name])
+
+
+@law
+def record_row(k, t, s, command, row, times, states, commands, rows):
+    """Row k of the logs: the time, the plant state (the first entries of the joint state
+    ``s``), the command and the controller's signal row."""
+    times[k] = t
+    states[k] = s[:states.shape[1]]
+    commands[k] = command
+    rows[k] = row
 
 
 @law
@@ -291,8 +332,8 @@ def _divergence(state: tuple[int, float], signals, max_task_error: float, option
     if code == 4:
         return f"a motor current reached {value:.3g} A (limit {options.max_current:g})"
     if signals is not None and "e" in signals:
-        e = np.asarray(signals["e"], dtype=float)
-        enorm = math.sqrt(float(e @ e))
+        e = signals.values[signals.layout.slices["e"]] if isinstance(signals, SignalRow) else signals["e"]
+        enorm = math.sqrt(dot(np.asarray(e, dtype=float), np.asarray(e, dtype=float)))
         if not math.isfinite(enorm) or enorm > max_task_error:
             return f"the task error reached {enorm:.3g} m (limit {options.max_task_error:g})"
     return ""

@@ -244,6 +244,20 @@ class TaskSpaceStage:
         Jw = known.joint_jacobians() if self._joint_jacobians else None
         return J6, Jdot6, M, C, G, z, errors, samples, g, gdot, Jw
 
+    def step_inputs_function(self):
+        """:meth:`step_inputs` as a plain function of ``(t, q, q̇)`` for the simulation step:
+        when the pack holds the reference and the subtask of a position task, only the known
+        model's terms are computed (its choices made once, :meth:`RobotModel.frame_dynamics_function`)."""
+        if self._python_reference or self._python_subtask or self.pose:
+            return self.step_inputs
+        frame_dynamics = self.known.frame_dynamics_function()
+        joint_jacobians = self.known.joint_jacobians() if self._joint_jacobians else None  # a view, updated in place
+
+        def step_inputs(t, q, v):
+            M, C, G, z, J6, Jdot6 = frame_dynamics(q, v)
+            return J6, Jdot6, M, C, G, z, None, None, None, None, joint_jacobians
+        return step_inputs
+
     def check(self, status: int, J6: np.ndarray, q: np.ndarray) -> None:
         """Raise :class:`SingularConfigurationError` for a fused step's status."""
         if status == REGULAR:

@@ -18,6 +18,7 @@ from .._products import dot
 from ..adaptation import Modifications
 from ..model import RobotModel
 from ..motors import MotorParameters, static_voltage
+from ..plant import plant_rate
 from ..rbf import RBFNetwork
 from .base import (
     _INV_DENOMINATOR, SINGULAR, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains, TaskSpaceStage,
@@ -48,7 +49,7 @@ class TorqueLevelController:
         mm = motor_model
         self.pack = Pack(*self.stage.parts, none if mm is None else mm.torque_constant,
                          none if mm is None else mm.resistance, none if mm is None else mm.back_emf_constant)
-        self._sizes = (n + self.layout.size, n + self.layout.size + self.signal_layout.size)
+        self._sizes = (self.layout.size, self.layout.size + self.signal_layout.size)
 
     def initial_state(self, t: float = 0.0, q=None, v=None, current=None) -> np.ndarray:
         L = self.layout
@@ -59,17 +60,23 @@ class TorqueLevelController:
         eqs. 35 and 37: one call into :func:`torque_level_step`."""
         stage = self.stage
         inputs = stage.step_inputs(t, q, v)
-        sizes = self._sizes
-        out = np.empty(sizes[want_signals])
+        n, sizes = stage.known.n, self._sizes
+        command, out = np.empty(n), np.empty(sizes[want_signals])
         pack = self.pack
         try:
             status = torque_level_step(float(t), *inputs, q, v, current, zc, pack.values, pack.bounds,
-                                       stage.bound_max, want_signals, out)
+                                       stage.bound_max, want_signals, command, out)
         except np.linalg.LinAlgError:
             status = SINGULAR
         stage.check(status, inputs[0], q)
-        n, end = stage.known.n, sizes[0]
-        return ControlOutput(out[:n], out[n:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
+        end = sizes[0]
+        return ControlOutput(command, out[:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
+
+    @property
+    def fused_step(self):
+        """``(law, constants)`` for the simulator's fused stage, as
+        :attr:`ProposedController.fused_step`."""
+        return torque_level_closed_loop, (self.pack.values, self.pack.bounds, self.stage.bound_max)
 
     def lyapunov(self, signals: dict, M: np.ndarray, inductance, zc: np.ndarray) -> float:
         """½eᵀe + ½rᵀMr + ½‖Ŵ‖²/γ_W + ½‖φ̂‖²/γ_φ + δ/γ (the torque-level part of eq. 39)."""
@@ -96,11 +103,11 @@ _KM, _R, _KV = range(STAGE_PARTS, STAGE_PARTS + 3)
 
 @law
 def torque_level_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, current,
-                      zc, values, bounds, bound_max, want_signals, out):
+                      zc, values, bounds, bound_max, want_signals, command, out):
     """One evaluation of :class:`TorqueLevelController` at t: step 1 (:func:`task_space_step`)
-    as the torque τ, or through the static motor model ``U = R̂ τ/K̂_m + k̂_v q̇``; write
-    ``[command, ż_c, signals]`` into ``out`` (the signals in the order of its
-    ``signal_layout``, if wanted) and return the status of step 1."""
+    as the torque τ, or through the static motor model ``U = R̂ τ/K̂_m + k̂_v q̇``; write the
+    command into ``command`` and ``[ż_c, signals]`` into ``out`` (the signals in the order of
+    its ``signal_layout``, if wanted) and return the status of step 1."""
     n = q.size
     N = part(values, bounds, _INV_DENOMINATOR).size
     W = zc[:N * n].reshape((N, n))
@@ -112,16 +119,16 @@ def torque_level_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_g
     motors = part(values, bounds, _KM).size > 0
     if motors:
         wanted = tau / part(values, bounds, _KM)                               # I_w = τ / K̂_m
-        out[:n] = static_voltage(part(values, bounds, _R), part(values, bounds, _KV), wanted, v)
+        command[:] = static_voltage(part(values, bounds, _R), part(values, bounds, _KV), wanted, v)
     else:
         wanted = tau
-        out[:n] = tau
-    rate = out[n:]
+        command[:] = tau
+    rate = out
     rate[:k] = dW.ravel()
     rate[k:k + 4] = dphi
     rate[k + 4] = ddelta
     if want_signals:  # in the order of TorqueLevelController.signal_layout
-        j = n + k + 5
+        j = k + 5
         j = put(out, j, z_task)
         j = put(out, j, zd)
         j = put(out, j, e)
@@ -138,4 +145,16 @@ def torque_level_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_g
             j = put(out, j, wanted)
             if current is not None:  # (a torque-driven plant has no current)
                 put(out, j, wanted - current)
+    return status
+
+
+@law
+def torque_level_closed_loop(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v,
+                             current, zc, values, bounds, bound_max, want_signals, command, out, plant_values,
+                             plant_bounds, x, x_rate):
+    """:func:`torque_level_step`, then :func:`~rled_redundant.plant.plant_rate` for its command
+    (as :func:`~rled_redundant.controllers.proposed.proposed_closed_loop`)."""
+    status = torque_level_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v,
+                               current, zc, values, bounds, bound_max, want_signals, command, out)
+    plant_rate(t, x, command, plant_values, plant_bounds, x_rate)
     return status

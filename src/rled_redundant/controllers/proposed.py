@@ -35,6 +35,7 @@ from ..adaptation import Modifications, bound_rate, current_bound_regressor, del
 from ..exceptions import ParameterError
 from ..model import RobotModel
 from ..motors import MotorParameters
+from ..plant import plant_rate
 from ..rbf import RBFNetwork, gaussian_basis
 from .base import (
     _INV_DENOMINATOR, _STAGE_GAINS, SINGULAR, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains,
@@ -135,7 +136,7 @@ class ProposedController:
                          current_network.input_scale, current_network.input_offset,
                          (cg.gamma_W1, cg.gamma_psi, cg.gamma_delta1, modifications.delta1_floor, filter_time_constant))
         self._feedforward = _FEEDFORWARD[self.feedforward]
-        self._sizes = (n + self.layout.size, n + self.layout.size + self.signal_layout.size)
+        self._sizes = (self.layout.size, self.layout.size + self.signal_layout.size)
         self._lyapunov_slices = tuple(self.signal_layout.slices[k] for k in ("e", "r", "e1"))
         g = self.stage.gains
         self._lyapunov_gains = np.array([g.gamma_W, current_gains.gamma_W1, g.gamma_phi, current_gains.gamma_psi,
@@ -165,17 +166,29 @@ class ProposedController:
             _, dW, dphi, ddelta, *_ = stage.evaluate(t, q, v, W, phi, delta)
             Id_rate = self._desired_current_rate(t, q, v, current, W, phi, delta, dW, dphi, ddelta)
         inputs = stage.step_inputs(t, q, v)
-        sizes = self._sizes
-        out = np.empty(sizes[want_signals])
+        n, sizes = stage.known.n, self._sizes
+        command, out = np.empty(n), np.empty(sizes[want_signals])
         pack = self.pack
         try:
             status = proposed_step(float(t), *inputs, q, v, current, zc, pack.values, pack.bounds, stage.bound_max,
-                                   self._feedforward, Id_rate, want_signals, out)
+                                   self._feedforward, Id_rate, want_signals, command, out)
         except np.linalg.LinAlgError:
             status = SINGULAR
         stage.check(status, inputs[0], q)
-        n, end = stage.known.n, sizes[0]
-        return ControlOutput(out[:n], out[n:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
+        end = sizes[0]
+        return ControlOutput(command, out[:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
+
+    @property
+    def fused_step(self):
+        """``(law, constants)`` for the simulator's fused stage: ``law(t, *inputs, q, q̇, I, z_c,
+        *constants, want_signals, command, out, *plant_constants, x, ẋ)`` with ``inputs`` from
+        :meth:`TaskSpaceStage.step_inputs_function` is :meth:`evaluate` without its Python
+        wrapper (U into ``command``, ``[ż_c, signals]`` into ``out``) followed by the plant's
+        rate for that U (:attr:`RLEDPlant.fused_rate`), and returns the status of step 1.
+        None for the MODEL feedforward, whose İ̂_d is computed in Python."""
+        if self._feedforward == _MODEL:
+            return None
+        return proposed_closed_loop, (self.pack.values, self.pack.bounds, self.stage.bound_max, self._feedforward, None)
 
     @property
     def max_sample_period(self) -> float | None:
@@ -246,11 +259,11 @@ def current_loop_law(I_d, current, q, v, r, W1, psi, delta1, Id_rate, values, bo
 
 @law
 def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, current, zc,
-                  values, bounds, bound_max, feedforward, Id_rate_model, want_signals, out):
+                  values, bounds, bound_max, feedforward, Id_rate_model, want_signals, command, out):
     """One evaluation of :class:`ProposedController` at t: step 1 (:func:`task_space_step`,
     which takes the arguments up to ``q̇``, see :meth:`TaskSpaceStage.step_inputs`) and step 2;
-    write ``[U, ż_c, signals]`` into ``out`` (the signals in the order of its
-    ``signal_layout``, if wanted) and return the status of step 1. ``Id_rate_model`` is İ̂_d
+    write U into ``command`` and ``[ż_c, signals]`` into ``out`` (the signals in the order of
+    its ``signal_layout``, if wanted) and return the status of step 1. ``Id_rate_model`` is İ̂_d
     for the MODEL feedforward, else None."""
     n = q.size
     N = part(values, bounds, _INV_DENOMINATOR).size
@@ -274,8 +287,8 @@ def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given
     U, dW1, dpsi, ddelta1, e1, xi1, rho1, nn1 = current_loop_law(
         I_d, current, q, v, r, W1, psi, delta1, Id_rate, values, bounds, bound_max, sigma_weights, sigma_bounds,
         feedforward != _NONE)
-    out[:n] = U
-    rate = out[n:]
+    command[:] = U
+    rate = out
     rate[:N * n] = dW.ravel()
     rate[N * n:k] = dW1.ravel()
     rate[k:k + 4] = dphi
@@ -285,7 +298,7 @@ def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given
     if feedforward == _FILTER:
         rate[k + 8:k + 8 + n] = Id_rate
     if want_signals:  # in the order of ProposedController.signal_layout
-        j = n + k + 8 + (n if feedforward == _FILTER else 0)
+        j = k + 8 + (n if feedforward == _FILTER else 0)
         j = put(out, j, z_task)
         j = put(out, j, zd)
         j = put(out, j, e)
@@ -303,6 +316,20 @@ def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given
         out[j], out[j + 1] = xi.max(), xi1.max()
         j = put(out, j + 2, phi)
         put(out, j, psi)
+    return status
+
+
+@law
+def proposed_closed_loop(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, current,
+                         zc, values, bounds, bound_max, feedforward, Id_rate_model, want_signals, command, out,
+                         plant_values, plant_bounds, x, x_rate):
+    """:func:`proposed_step`, then :func:`~rled_redundant.plant.plant_rate` of the plant state
+    ``x`` for its U: one RK4 stage of the closed loop but the arm's acceleration (one call
+    from Python instead of two; see :attr:`ProposedController.fused_step`)."""
+    status = proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v,
+                           current, zc, values, bounds, bound_max, feedforward, Id_rate_model, want_signals, command,
+                           out)
+    plant_rate(t, x, command, plant_values, plant_bounds, x_rate)
     return status
 
 
