@@ -4,15 +4,23 @@ the Pinocchio floor of the same step.
     python benchmarks/bench_step.py [--quick] [--repeat N] [--no-compile]
 
 For each case (the paper's g1 and g2 with the proposed controller, the Panda on a 3-D
-circle, a 4-link planar arm) and each horizon it prints, measured in fresh subprocesses,
-best of N:
+circle, a 4-link planar arm; and g1 with the controller sampled at 1 kHz, zero-order hold, as
+a digital controller runs — not the reproduction's continuous controller, which RK4 evaluates
+four times a step) and each horizon it prints, measured in fresh subprocesses, best of N:
 
 * wall and CPU time of the run and the real-time factor (simulated seconds per wall second);
-* the per-step cost split into plant derivative, controller and the rest (integration,
-  logging, checks), from an instrumented run (the split adds a little overhead of its own);
+* the per-step cost split, from an instrumented run (the split adds a little overhead of its
+  own), over the calls of the simulator's fused RK4 stage: ``terms``, the controller's known-model
+  terms (Pinocchio: M̂, Ĉ, Ĝ and the kinematics J, J̇ are computed from); ``laws``, the compiled
+  tip Jacobians, controller law and plant rate (one call, eqs. 9–10, 29, 33, 35–38); ``aba``,
+  the plant's acceleration (Pinocchio's ABA, eq. 6);
+  ``log``, logging a sample (with the true M of the Lyapunov function); ``other``, the rest
+  (RK4 sums, divergence checks, the loop);
 * the floor: the bare Pinocchio calls one step makes (the same calls on the same data,
-  timed in a tight loop with no Python logic around them: what RobotModel.frame_dynamics
-  and the plant call), and the ratio step (of the uninstrumented run) / floor;
+  timed in a tight loop with no Python logic around them: what RobotModel.dynamics_function
+  and the plant call), and the ratio step (of the uninstrumented run) / floor; ``fl+J``, the
+  floor of a step that would also take the tip's J and J̇ from Pinocchio's frame functions
+  (as the step did before it computed them itself);
 * the peak resident memory (RSS) of the process and the size of the logs it returned.
 
 Then the memory with ``log_every``, the `rled-redundant run paper` command after import,
@@ -32,30 +40,32 @@ import tempfile
 import time
 from pathlib import Path
 
-CASES = {
-    "paper g1 (3R, proposed)": ("paper", "g1"),
-    "paper g2 (3R, manipulability)": ("paper", "g2"),
-    "panda 3-D circle (proposed)": ("panda_circle", None),
-    "planar 4R (proposed)": ("planar_4r", None),
+CASES = {  # label: (scenario, paper case, controller sample period in steps or None: continuous)
+    "paper g1 (3R, proposed)": ("paper", "g1", None),
+    "paper g2 (3R, manipulability)": ("paper", "g2", None),
+    "panda 3-D circle (proposed)": ("panda_circle", None, None),
+    "planar 4R (proposed)": ("planar_4r", None, None),
+    "paper g1, sampled at 1 kHz": ("paper", "g1", 1),
 }
 HERE = Path(__file__).resolve().parent
 
 
-def _scenario(name: str, case: str | None, horizon: float, log_every: int = 1):
+def _scenario(name: str, case: str | None, horizon: float, log_every: int = 1, control_period: int | None = None):
     from rled_redundant.scenario import load_scenario, paper_scenario
 
     s = paper_scenario(case) if name == "paper" else load_scenario(name)
-    return s.replace(**{"simulation.horizon": horizon, "simulation.log_every": log_every})
+    return s.replace(**{"simulation.horizon": horizon, "simulation.log_every": log_every,
+                        "simulation.control_period": control_period})
 
 
-def _floor_per_step(setup) -> float:
-    """Seconds per RK4 step spent in the Pinocchio calls alone (those of
-    RobotModel.frame_dynamics and RLEDPlant.derivative, and the true M of the logged
-    Lyapunov function)."""
+def _floor_per_step(setup, frame_jacobians: bool = False) -> float:
+    """Seconds per RK4 step spent in the Pinocchio calls alone: those the fused step makes
+    (RobotModel.dynamics_function's, the plant's ABA, and the true M of the logged Lyapunov
+    function); with ``frame_jacobians``, also Pinocchio's getFrameJacobian and
+    getFrameJacobianTimeVariation, which the fused step replaces by compiled arithmetic (the
+    floor of a step that takes every term from a Pinocchio function)."""
     import numpy as np
     import pinocchio as pin
-
-    from rled_redundant.controllers.base import _MANIPULABILITY
 
     known, true = setup.known_model, setup.plant.model
     km, kd, tip = known.model, known.data, known.tip_id
@@ -66,19 +76,16 @@ def _floor_per_step(setup) -> float:
     tau = np.zeros(n)
     lwa = pin.LOCAL_WORLD_ALIGNED
     gravity = known._has_gravity
-    stage = getattr(setup.controller, "stage", None)
-    joint_jacobians = stage is not None and stage.subtask_code == _MANIPULABILITY
 
     def controller_calls():
         pin.crba(km, kd, q)
         if gravity:
             pin.computeGeneralizedGravity(km, kd, q)
         pin.computeCoriolisMatrix(km, kd, q, v)
-        pin.updateFramePlacement(km, kd, tip).translation
-        pin.getFrameJacobian(km, kd, tip, lwa)
-        pin.getFrameJacobianTimeVariation(km, kd, tip, lwa)
-        if joint_jacobians:
-            kd.J
+        pin.updateFramePlacement(km, kd, tip)
+        if frame_jacobians:
+            pin.getFrameJacobian(km, kd, tip, lwa)
+            pin.getFrameJacobianTimeVariation(km, kd, tip, lwa)
 
     def step_calls():
         for _ in range(4):  # RK4: controller and plant in every stage
@@ -96,18 +103,19 @@ def _floor_per_step(setup) -> float:
     return best
 
 
-def _measure(name: str, case: str | None, horizon: float, split: bool, log_every: int = 1) -> dict:
+def _measure(name: str, case: str | None, horizon: float, split: bool, log_every: int = 1,
+             control_period: int | None = None) -> dict:
     import resource
 
     from rled_redundant.scenario import build
     from rled_redundant.simulator import simulate
 
-    setup = build(_scenario(name, case, horizon, log_every))
-    simulate(setup.plant, setup.controller, setup.x0, _scenario(name, case, 0.01).simulation)  # load the compiled laws
-    setup = build(_scenario(name, case, horizon, log_every))
+    setup = build(_scenario(name, case, horizon, log_every, control_period))
+    simulate(setup.plant, setup.controller, setup.x0, _scenario(name, case, 0.01, 1, control_period).simulation)  # load the compiled laws
+    setup = build(_scenario(name, case, horizon, log_every, control_period))
     steps = setup.scenario.simulation.steps
-    timers = {"plant": 0.0, "controller": 0.0}
-    if split:
+    timers = {"terms": 0.0, "laws": 0.0, "aba": 0.0, "log": 0.0}
+    if split:  # time the three calls of the simulator's fused stage (the simulator calls them from Python)
         def timed(fn, key):
             def wrapper(*args, **kwargs):
                 t0 = time.perf_counter()
@@ -115,8 +123,14 @@ def _measure(name: str, case: str | None, horizon: float, split: bool, log_every
                 timers[key] += time.perf_counter() - t0
                 return out
             return wrapper
-        setup.plant.derivative = timed(setup.plant.derivative, "plant")
-        setup.controller.evaluate = timed(setup.controller.evaluate, "controller")
+        controller, plant = setup.controller, setup.plant
+        law, constants, dynamics, views = controller.fused_step
+        plant_constants, forward_dynamics = plant.fused_rate
+        type(controller).fused_step = property(
+            lambda self: (timed(law, "laws"), constants, timed(dynamics, "terms"), views))
+        type(plant).fused_rate = property(lambda self: (plant_constants, timed(forward_dynamics, "aba")))
+        import rled_redundant.simulator as simulator
+        simulator._Log.record = timed(simulator._Log.record, "log")
     t0, c0 = time.perf_counter(), time.process_time()
     res = simulate(setup.plant, setup.controller, setup.x0, setup.scenario.simulation, config=setup.config)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -124,10 +138,11 @@ def _measure(name: str, case: str | None, horizon: float, split: bool, log_every
            "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
            "logs_mb": (res.t.nbytes + sum(a.nbytes for a in res.signals.values())) / 2**20}
     if split:
-        out["plant_per_step"] = timers["plant"] / steps
-        out["controller_per_step"] = timers["controller"] / steps
-        out["other_per_step"] = (wall - timers["plant"] - timers["controller"]) / steps
+        for key, value in timers.items():
+            out[f"{key}_per_step"] = value / steps
+        out["other_per_step"] = (wall - sum(timers.values())) / steps
         out["floor_per_step"] = _floor_per_step(setup)
+        out["floor_with_frame_jacobians"] = _floor_per_step(setup, frame_jacobians=True)
     return out
 
 
@@ -138,9 +153,9 @@ def _python(code: str, *args: str, env: dict | None = None) -> str:
     return out.stdout
 
 
-def _in_subprocess(name, case, horizon, split, repeat, log_every=1) -> dict:
+def _in_subprocess(name, case, horizon, split, repeat, log_every=1, control_period=None) -> dict:
     code = (f"import json, sys; sys.path.insert(0, {str(HERE)!r}); import bench_step; "
-            f"print(json.dumps(bench_step._measure({name!r}, {case!r}, {horizon!r}, {split!r}, {log_every!r})))")
+            f"print(json.dumps(bench_step._measure({name!r}, {case!r}, {horizon!r}, {split!r}, {log_every!r}, {control_period!r})))")
     runs = [json.loads(_python(code).strip().splitlines()[-1]) for _ in range(repeat)]
     return min(runs, key=lambda r: r["wall"])
 
@@ -197,24 +212,24 @@ def main(argv=None) -> int:
     us = 1e6
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} on {os.cpu_count()} cores; "
           f"best of {repeat}")
-    print(f"{'case':31s} {'T [s]':>5s} {'wall [s]':>8s} {'CPU [s]':>7s} {'×RT':>5s} {'step [µs]':>9s} {'plant':>6s} "
-          f"{'ctrl':>6s} {'other':>6s} {'floor':>6s} {'ratio':>5s} {'RSS MB':>6s} {'logs MB':>7s}  status")
-    for label, (name, case) in CASES.items():
+    print(f"{'case':31s} {'T [s]':>5s} {'wall [s]':>8s} {'CPU [s]':>7s} {'×RT':>5s} {'step [µs]':>9s} {'terms':>6s} {'aba':>6s} "
+          f"{'laws':>6s} {'log':>5s} {'other':>6s} {'floor':>6s} {'ratio':>5s} {'fl+J':>5s} {'RSS MB':>6s} {'logs MB':>7s}  status")
+    for label, (name, case, period) in CASES.items():
         if not _available(name):
             print(f"{label:31s} skipped: scenario '{name}' is not shipped in this tree")
             continue
-        case_horizons = (main_horizon,) if case == "g2" else horizons
+        case_horizons = (main_horizon,) if case == "g2" or period else horizons
         for horizon in case_horizons:
-            r = _in_subprocess(name, case, horizon, False, repeat)
+            r = _in_subprocess(name, case, horizon, False, repeat, 1, period)
             line = (f"{label:31s} {horizon:5.0f} {r['wall']:8.2f} {r['cpu']:7.2f} {r['final_time'] / r['wall']:5.1f} "
                     f"{r['wall'] / r['steps'] * us:9.1f}")
-            if horizon == main_horizon:
+            if horizon == main_horizon and period is None:  # (a sampled run has no fused stage to split)
                 s = _in_subprocess(name, case, horizon, True, repeat)
-                line += (f" {s['plant_per_step'] * us:6.1f} {s['controller_per_step'] * us:6.1f} "
+                line += (f" {s['terms_per_step'] * us:6.1f} {s['aba_per_step'] * us:6.1f} {s['laws_per_step'] * us:6.1f} {s['log_per_step'] * us:5.1f} "
                          f"{s['other_per_step'] * us:6.1f} {s['floor_per_step'] * us:6.1f} "
-                         f"{r['wall'] / r['steps'] / s['floor_per_step']:5.1f}")
+                         f"{r['wall'] / r['steps'] / s['floor_per_step']:5.1f} {s['floor_with_frame_jacobians'] * us:5.1f}")
             else:
-                line += " " * 34
+                line += " " * 53
             print(line + f" {r['rss_mb']:6.0f} {r['logs_mb']:7.1f}  {r['status']}", flush=True)
     if not args.quick:
         print("\nmemory, paper g1, 40 s:")

@@ -266,6 +266,11 @@ def test_invalid_perturbation_is_refused(kwargs):
         InertialPerturbation(**kwargs)
 
 
+def test_the_payload_goes_to_the_link_carrying_the_tip_unless_named(model):
+    assert model.payload_link() == "tool"  # the tip frame's body (a fixed joint on link3)
+    assert model.payload_link(InertialPerturbation(payload_link="link2")) == "link2"
+
+
 def test_unknown_payload_link_lists_the_links(model):
     with pytest.raises(FrameNotFoundError, match="Payload link 'gripper'.*link1, link2, link3, tool"):
         model.perturbed(InertialPerturbation(payload_link="gripper", payload_mass=1.0))
@@ -375,3 +380,38 @@ def test_planar_4r_matches_the_generic_closed_form(rng):
         assert_rel(terms.C, arm.coriolis_matrix(q, v), RTOL, "C")
         assert_rel(terms.G, arm.gravity(q), RTOL, "G")
         assert np.allclose(terms.z, arm.tip(q), atol=1e-14)
+
+
+@pytest.mark.parametrize("arm", ["planar", "panda"])
+def test_frame_jacobians_from_the_kinematics_views_are_pinocchios_bit_for_bit(arm, rng):
+    # The fused simulation step computes the tip's LOCAL_WORLD_ALIGNED J and J̇ from the views
+    # that the known model's dynamics function leaves updated, instead of two Pinocchio calls.
+    from rled_redundant.model import frame_jacobians_lwa
+
+    if arm == "planar":
+        model = RobotModel.from_urdf("planar_3r", "tool", TaskKind.PLANAR, gravity=GRAVITY_IN_PLANE)
+    else:
+        model = RobotModel.from_urdf("panda", "panda_hand", TaskKind.POSITION, gravity=(0, 0, -9.81),
+                                     locked_joints=("panda_finger_joint1", "panda_finger_joint2"))
+    dynamics, views = model.dynamics_function(), model.kinematics_views()
+    support = model.chain_structure()[2]
+    for _ in range(50):
+        q, v = rng.uniform(-2, 2, model.n), rng.uniform(-2, 2, model.n)
+        M, C, G = dynamics(q, v)
+        J, Jdot = frame_jacobians_lwa(*views, support)
+        M0, C0, G0, J0, Jdot0, placement = model.frame_dynamics(q, v)
+        np.testing.assert_array_equal(J, J0)
+        np.testing.assert_array_equal(Jdot, Jdot0)
+        np.testing.assert_array_equal(views[4], placement.translation)
+        for a, b in ((M, M0), (C, C0), (G, G0)):
+            np.testing.assert_array_equal(a, b)
+    # and J, J̇ are what they claim: the tip velocity and its rate along a motion
+    q, v = rng.uniform(-2, 2, model.n), rng.uniform(-2, 2, model.n)
+    dynamics(q, v)
+    J, Jdot = frame_jacobians_lwa(*views, support)
+    h = 1e-6
+    p_of = lambda s: model.tip_placement(q + s * v).translation  # noqa: E731
+    np.testing.assert_allclose(J[:3] @ v, (p_of(h) - p_of(-h)) / (2 * h), atol=1e-7)
+    J_of = lambda s: model.jacobian(q + s * v)  # noqa: E731
+    rows = model.task.rows
+    np.testing.assert_allclose(Jdot[rows], (J_of(h) - J_of(-h)) / (2 * h), atol=1e-6)

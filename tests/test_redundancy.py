@@ -100,6 +100,22 @@ def test_rank_deficient_jacobian_raises_singular_configuration(m, rng):
         gram_inverse(J)
 
 
+@pytest.mark.parametrize("m", [2, 3])
+def test_nearly_dependent_rows_count_as_singular_relative_to_the_arms_size(m, rng):
+    # rows dependent up to rounding: det(J Jᵀ) comes out tiny and positive, and its inverse would
+    # carry no correct digits; the tolerance is relative, so scaling J (a bigger arm) changes nothing
+    J = rng.normal(size=(m, 7))
+    J[-1] = J[0] * (1 + 1e-15)
+    for scale in (1e-3, 1.0, 1e3):
+        with pytest.raises(SingularConfigurationError, match="singular"):
+            gram_inverse(scale * J)
+    # a well-conditioned J of any size is regular, and its inverse right
+    J = rng.normal(size=(m, 7))
+    for scale in (1e-3, 1.0, 1e3):
+        A = (scale * J) @ (scale * J).T
+        np.testing.assert_allclose(gram_inverse(scale * J) @ A, np.eye(m), atol=1e-10)
+
+
 def _trajectory(q0, v0, a):
     return (lambda t: q0 + v0 * t + a * t * t), (lambda t: v0 + 2 * a * t)
 

@@ -236,3 +236,31 @@ def test_a_sampled_controller_too_slow_for_its_command_filter_is_refused():
                  SimulationOptions(horizon=0.01, dt=1e-3, control_period=2))
     res = simulate(setup.plant, setup.controller, setup.x0, SimulationOptions(horizon=0.01, dt=1e-3, control_period=1))
     assert res.completed
+
+
+class _Unfused:
+    """The same controller seen without its fused step: the simulator then calls evaluate()
+    and the plant's derivative() from Python, as for any controller."""
+
+    fused_step = None
+
+    def __init__(self, controller):
+        self._controller = controller
+
+    def __getattr__(self, name):
+        return getattr(self._controller, name)
+
+
+@pytest.mark.parametrize(("case", "controller"), [("g1", "proposed"), ("g2", "proposed"), ("g3", "baseline")])
+def test_the_fused_stage_is_evaluate_and_derivative_exactly(case, controller):
+    # The fused stage calls the same compiled laws (the controller's step, the plant's rate, ABA)
+    # without the Python wrappers; the runs agree bit for bit, signals and Lyapunov function included.
+    s = paper_scenario(case, controller).replace(**{"simulation.horizon": 0.05})
+    setup = build(s)
+    assert setup.controller.fused_step is not None
+    fused = simulate(setup.plant, setup.controller, setup.x0, s.simulation)
+    plain = simulate(setup.plant, _Unfused(setup.controller), setup.x0, s.simulation)
+    assert fused.completed and plain.completed
+    assert set(fused.signals) == set(plain.signals)
+    for name in fused.signals:
+        np.testing.assert_array_equal(fused[name], plain[name], err_msg=name)

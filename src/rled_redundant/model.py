@@ -254,7 +254,7 @@ class RobotModel:
 
     def perturbed(self, perturbation: InertialPerturbation) -> "RobotModel":
         """The known model: the same URDF with ``perturbation`` applied, built by Pinocchio."""
-        text = _perturb_urdf(self.urdf_text, perturbation, self._payload_link(perturbation))
+        text = _perturb_urdf(self.urdf_text, perturbation, self.payload_link(perturbation))
         return RobotModel(
             urdf_text=text, package_dirs=self.package_dirs, tip_frame=self.tip_frame, task=self.task,
             gravity=self.gravity, locked_joints=self.locked_joints,
@@ -262,8 +262,10 @@ class RobotModel:
             source=f"{self.source} (perturbed)",
         )
 
-    def _payload_link(self, perturbation: InertialPerturbation) -> str:
-        if perturbation.payload_link is not None:
+    def payload_link(self, perturbation: InertialPerturbation | None = None) -> str:
+        """The link a perturbation's payload is added to: its ``payload_link``, or by default
+        the link carrying the tip frame."""
+        if perturbation is not None and perturbation.payload_link is not None:
             return perturbation.payload_link
         frame = self.model.frames[self.tip_id]
         if frame.type == pin.FrameType.BODY:
@@ -320,33 +322,39 @@ class RobotModel:
         placement = _frame_placement(model, data, tip)
         return M, C, G, _frame_jacobian(model, data, tip, _LWA), _frame_jacobian_rate(model, data, tip, _LWA), placement
 
-    def frame_dynamics_function(self):
-        """:meth:`frame_dynamics` as a plain function ``(q, q̇) -> (M, C, G, J6, J̇6, tip
-        translation)`` with this model's choices (gravity, Pinocchio's crba layout) made once,
-        for the simulation step; the translation keeps its placement alive."""
-        if not self._crba_symmetric:
-            return lambda q, v: self._translation(self.frame_dynamics(q, v))
-        model, data, tip, no_gravity = self.model, self.data, self.tip_id, self._no_gravity
-        crba, coriolis, placement, jacobian, jacobian_rate, lwa = (
-            _crba, _coriolis, _frame_placement, _frame_jacobian, _frame_jacobian_rate, _LWA)
-        if self._has_gravity:
-            gravity = _gravity
-
-            def frame_dynamics(q, v):
+    def dynamics_function(self):
+        """A plain function ``(q, q̇) -> (M, C, G)`` for the simulation step, with this model's
+        choices (gravity, Pinocchio's crba layout) made once. It makes the Pinocchio calls of
+        :meth:`frame_dynamics` but the two frame Jacobians, and leaves in Pinocchio's data what
+        :meth:`kinematics_views` reads, from which :func:`frame_jacobians_lwa` computes them."""
+        model, data, tip, lower, no_gravity = self.model, self.data, self.tip_id, self._lower, self._no_gravity
+        crba, coriolis, placement = _crba, _coriolis, _frame_placement
+        gravity = _gravity if self._has_gravity else None
+        if self._crba_symmetric and gravity is not None:
+            def dynamics(q, v):
                 M, G, C = crba(model, data, q), gravity(model, data, q), coriolis(model, data, q, v)
-                return (M, C, G, placement(model, data, tip).translation, jacobian(model, data, tip, lwa),
-                        jacobian_rate(model, data, tip, lwa))
+                placement(model, data, tip)
+                return M, C, G
         else:
-            def frame_dynamics(q, v):
-                M, C = crba(model, data, q), coriolis(model, data, q, v)
-                return (M, C, no_gravity, placement(model, data, tip).translation, jacobian(model, data, tip, lwa),
-                        jacobian_rate(model, data, tip, lwa))
-        return frame_dynamics
+            symmetric = self._crba_symmetric
 
-    @staticmethod
-    def _translation(terms):
-        M, C, G, J6, Jdot6, placement = terms
-        return M, C, G, placement.translation, J6, Jdot6
+            def dynamics(q, v):
+                M = crba(model, data, q)
+                if not symmetric:
+                    M[lower] = M.T[lower]
+                G = no_gravity if gravity is None else gravity(model, data, q)
+                C = coriolis(model, data, q, v)
+                placement(model, data, tip)
+                return M, C, G
+        return dynamics
+
+    def kinematics_views(self) -> tuple:
+        """``(J_w, J̇_w, v_lin, v_ang, p)``: views into Pinocchio's data, updated in place by each
+        call of :meth:`dynamics_function`'s function — the world joint Jacobians and their time
+        variation, the world velocity of the tip's joint and the tip position — for
+        :func:`frame_jacobians_lwa`."""
+        data, joint = self.data, self.model.frames[self.tip_id].parentJoint
+        return data.J, data.dJ, data.ov[joint].linear, data.ov[joint].angular, data.oMf[self.tip_id].translation
 
     def _tip_jacobians(self):
         """J, J̇ of the task and the tip placement, from the joint Jacobians already in ``data``."""
@@ -475,6 +483,39 @@ class RobotModel:
             f"RobotModel({self.source!r}, tip_frame={self.tip_frame!r}, task={self.task.value}, "
             f"n={self.n}, m={self.m}, gravity={self.gravity})"
         )
+
+
+@law
+def frame_jacobians_lwa(Jw, dJw, joint_linear, joint_angular, p, in_support):
+    """``(J, J̇)`` of the tip frame in LOCAL_WORLD_ALIGNED (6×n), from the world joint Jacobians
+    ``Jw``, their time variation ``dJw``, the world velocity of the tip's joint and the tip
+    position ``p`` (:meth:`RobotModel.kinematics_views`): the columns of the joints that move
+    the tip (``in_support``), shifted to the tip,
+
+        J_v = Jw_v − p × Jw_ω,    J̇_v = (J̇w_v − p × J̇w_ω) − ṗ × Jw_ω,   ṗ = v_lin + v_ang × p,
+
+    with the angular rows as they are — the arithmetic, in its order, of Pinocchio's
+    getFrameJacobian and getFrameJacobianTimeVariation (tests/test_model.py checks them bit for
+    bit)."""
+    n = Jw.shape[1]
+    J, Jdot = np.zeros((6, n)), np.zeros((6, n))
+    pd0 = joint_linear[0] + (joint_angular[1] * p[2] - joint_angular[2] * p[1])
+    pd1 = joint_linear[1] + (joint_angular[2] * p[0] - joint_angular[0] * p[2])
+    pd2 = joint_linear[2] + (joint_angular[0] * p[1] - joint_angular[1] * p[0])
+    for j in range(n):
+        if in_support[j] == 0.0:
+            continue
+        a0, a1, a2 = Jw[3, j], Jw[4, j], Jw[5, j]
+        b0, b1, b2 = dJw[3, j], dJw[4, j], dJw[5, j]
+        J[0, j] = Jw[0, j] - (p[1] * a2 - p[2] * a1)
+        J[1, j] = Jw[1, j] - (p[2] * a0 - p[0] * a2)
+        J[2, j] = Jw[2, j] - (p[0] * a1 - p[1] * a0)
+        Jdot[0, j] = (dJw[0, j] - (p[1] * b2 - p[2] * b1)) - (pd1 * a2 - pd2 * a1)
+        Jdot[1, j] = (dJw[1, j] - (p[2] * b0 - p[0] * b2)) - (pd2 * a0 - pd0 * a2)
+        Jdot[2, j] = (dJw[2, j] - (p[0] * b1 - p[1] * b0)) - (pd0 * a1 - pd1 * a0)
+        J[3, j], J[4, j], J[5, j] = a0, a1, a2
+        Jdot[3, j], Jdot[4, j], Jdot[5, j] = b0, b1, b2
+    return J, Jdot
 
 
 @law

@@ -18,22 +18,11 @@ from typing import Sequence
 import numpy as np
 
 from ._numba import law
+from ._validation import vector
 from .exceptions import ParameterError, StateSizeError
 
 __all__ = ["MotorParameters", "current_rate", "steady_state_voltage", "apply_voltage_limit", "armature_current_rate",
            "static_voltage"]
-
-
-def _vector(value: float | Sequence[float], n: int, label: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise ParameterError(
-            f"MotorParameters.{label} must be a scalar or have one entry per motor ({n}), got shape {arr.shape}."
-        )
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -73,21 +62,21 @@ class MotorParameters:
             ("resistance", "resistance R [Ω]"),
             ("torque_constant", "torque constant K_m [N·m/A]"),
         ):
-            arr = _vector(getattr(self, label), n, label)
+            arr = vector(getattr(self, label), n, f"MotorParameters.{label}", "motor")
             if np.any(~(arr > 0.0)):
                 raise ParameterError(
                     f"Every motor {physical} must be positive, got {arr.tolist()}; "
                     f"eq. 9 needs a positive definite diagonal matrix."
                 )
             object.__setattr__(self, label, arr)
-        kv = _vector(self.back_emf_constant, n, "back_emf_constant")
+        kv = vector(self.back_emf_constant, n, "MotorParameters.back_emf_constant", "motor")
         if np.any(kv < 0.0) or not np.all(np.isfinite(kv)):
             raise ParameterError(f"Every back-EMF constant k_v [V·s/rad] must be >= 0, got {kv.tolist()}.")
         object.__setattr__(self, "back_emf_constant", kv)
         for label in ("voltage_limit", "current_limit"):
             value = getattr(self, label)
             if value is not None:
-                arr = _vector(value, n, label)
+                arr = vector(value, n, f"MotorParameters.{label}", "motor")
                 if np.any(~(arr > 0.0)):
                     raise ParameterError(f"MotorParameters.{label} must be positive (or None), got {arr.tolist()}.")
                 object.__setattr__(self, label, arr)

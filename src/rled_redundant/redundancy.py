@@ -38,6 +38,10 @@ __all__ = [
     "MANIPULABILITY_FLOOR",
 ]
 
+#: det(J Jᵀ) / (tr(J Jᵀ)/m)^m below which J Jᵀ counts as singular for m ≤ 3 (a condition number
+#: of J Jᵀ past about 1e12 for m = 2): the inverse would carry no correct digits.
+GRAM_TOLERANCE = 1e-12
+
 
 def gram_inverse(J: np.ndarray) -> np.ndarray:
     """``(J Jᵀ)⁻¹``; closed form for m ≤ 3 (a NumPy solve costs more than the arithmetic)."""
@@ -53,8 +57,10 @@ def gram_inverse(J: np.ndarray) -> np.ndarray:
 
 @law
 def gram_inverse_law(J: np.ndarray) -> tuple[np.ndarray, bool]:
-    """``((J Jᵀ)⁻¹, regular)``: closed forms for m ≤ 3, where ``regular`` is det(J Jᵀ) > 0;
-    an LU solve for m > 3, which raises ``numpy.linalg.LinAlgError`` if J Jᵀ is singular."""
+    """``((J Jᵀ)⁻¹, regular)``: closed forms for m ≤ 3, where ``regular`` says that J Jᵀ is
+    numerically invertible — det(J Jᵀ) > GRAM_TOLERANCE (tr(J Jᵀ)/m)^m, a bound relative to the
+    arm's size (det/(tr/m)^m ≤ 1, with equality when all singular values of J are equal); an LU
+    solve for m > 3, which raises ``numpy.linalg.LinAlgError`` if J Jᵀ is exactly singular."""
     A = mm(J, J.T)
     m = A.shape[0]
     if m == 2:
@@ -62,12 +68,14 @@ def gram_inverse_law(J: np.ndarray) -> tuple[np.ndarray, bool]:
         det = a * d - b * b
         inv = np.empty((2, 2))
         inv[0, 0], inv[0, 1], inv[1, 0], inv[1, 1] = d / det, -b / det, -b / det, a / det
-        return inv, det > 0.0
+        scale = 0.5 * (a + d)
+        return inv, det > GRAM_TOLERANCE * scale * scale
     if m == 3:
         adj = np.empty((3, 3))  # rows: cofactors of a symmetric A
         adj[0], adj[1], adj[2] = cross3(A[1], A[2]), cross3(A[2], A[0]), cross3(A[0], A[1])
         det = dot(A[0], adj[0])
-        return adj / det, det > 0.0
+        scale = (A[0, 0] + A[1, 1] + A[2, 2]) / 3.0
+        return adj / det, det > GRAM_TOLERANCE * scale * scale * scale
     return np.ascontiguousarray(np.linalg.solve(A, np.eye(m))), True
 
 

@@ -2,7 +2,8 @@
 
 The joint state is ``(x_plant, z_controller)``: the adaptive parameters are integrated
 by the same integrator as the arm and the motors. Optionally the controller is sampled
-(zero-order hold on its command, forward-Euler update of its states at each sample).
+(zero-order hold on its command and on its state rate: RK4 of a constant rate is a
+forward-Euler step of its states).
 Logs are preallocated for every ``log_every``-th sample (memory does not grow during a run);
 a run whose state stops being finite or leaves the given bounds ends with a status saying
 why, and keeps every sample it had.
@@ -106,10 +107,10 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
     nz = s.size - nx
     stage = np.empty_like(s)  # the state an RK4 stage is evaluated at
 
-    def views(buffer):
+    def state_views(buffer):  # (q, q̇, I, x_plant, z_controller) of a joint state
         return buffer[:n], buffer[n:2 * n], buffer[2 * n:nx] if electric else None, buffer[:nx], buffer[nx:]
 
-    at_s, at_stage = views(s), views(stage)
+    at_s, at_stage = state_views(s), state_views(stage)
     fused = getattr(controller, "fused_step", None) if options.control_period is None else None
     signal_size = controller.signal_layout.size if fused is not None else 0
     # per RK4 stage i: the joint-state rate k_i = [ẋ, ż_c], followed (fused) by the signals
@@ -117,7 +118,14 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
     k1, k2, k3, k4 = ks = [b[:s.size] for b in buffers]
     kxs = [k[:nx] for k in ks]
 
-    if fused is None:
+    held = None  # a sampled controller's last evaluation
+
+    if options.control_period is not None:
+        def joint_rate(t, at, i, want=False):  # the command held, the controller's state at its held rate
+            derivative(t, at[3], held.command, kxs[i])
+            ks[i][nx:] = held.state_rate
+            return held
+    elif fused is None:
         def joint_rate(t, at, i, want=False):
             q, v, current, x, z = at
             out = evaluate(t, q, v, current, z, want)
@@ -128,24 +136,23 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
         # The fused stage: the controller's compiled law writes its command and ż_c (and the
         # signals) straight into the stage's buffers, the plant's compiled law ẋ but q̈, and
         # Pinocchio's ABA q̈ — evaluate() and derivative() without their Python wrappers.
-        law, constants = fused
+        law, constants, dynamics, views = fused
         (pv, pb), forward_dynamics = plant.fused_rate
-        step_inputs = controller.stage.step_inputs_function()
-        check, layout = controller.stage.check, controller.signal_layout
+        task_stage, layout = controller.stage, controller.signal_layout
         commands = [np.empty(n) for _ in range(4)]
         outs = [b[nx:] for b in buffers]  # [ż_c, signals]
         qdds = [k[n:2 * n] for k in ks]
 
         def joint_rate(t, at, i, want=False):
             q, v, current, x, z = at
-            inputs = step_inputs(t, q, v)
+            M, C, G = dynamics(q, v)  # the known model's terms; J, J̇ from `views`, in the law
             command, out, qdd = commands[i], outs[i], qdds[i]
             try:  # the controller's law, then the plant's: q̇, İ, and the net torque in q̈'s place
-                status = law(t, *inputs, q, v, current, z, *constants, want, command, out, pv, pb, x, kxs[i])
+                status = law(t, M, C, G, *views, q, v, current, z, *constants, want, command, out, pv, pb, x, kxs[i])
             except np.linalg.LinAlgError:
                 status = SINGULAR
             if status:
-                check(status, inputs[0], q)
+                task_stage.check(status, task_stage.known.jacobian(q), q)
             qdd[:] = forward_dynamics(q, v, qdd)  # eq. 6
             return ControlOutput(command, out[:nz], SignalRow(out[nz:], layout)) if want else None
 
@@ -153,17 +160,13 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
     vmax, imax, emax = float(options.max_joint_velocity), float(options.max_current), float(options.max_task_error)
     state = state_check(s, nx, n, electric, vmax, imax)  # then rk4_combine checks each new state
     status = COMPLETED
-    held = None
     last_progress = -1
     lim = plant.motors.current_limit if electric else None
     for step in range(steps + 1):
         t = step * dt
-        if options.control_period is None:
-            out = joint_rate(t, at_s, 0, True)
-        else:
-            if step % options.control_period == 0:
-                held = evaluate(t, *at_s[:3], at_s[4], True)
-            out = held
+        if options.control_period is not None and step % options.control_period == 0:
+            held = evaluate(t, *at_s[:3], at_s[4], True)
+        out = joint_rate(t, at_s, 0, True)
         if step % options.log_every == 0:
             log.record(t, s, out)
         reason = _divergence(state, out.signals, emax, options)
@@ -172,17 +175,13 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
             break
         if step == steps:
             break
-        if options.control_period is None:
-            rk4_stage(s, k1, dt / 2, stage)
-            joint_rate(t + dt / 2, at_stage, 1)
-            rk4_stage(s, k2, dt / 2, stage)
-            joint_rate(t + dt / 2, at_stage, 2)
-            rk4_stage(s, k3, dt, stage)
-            joint_rate(t + dt, at_stage, 3)
-            state = rk4_combine(s, k1, k2, k3, k4, dt, nx, n, electric, vmax, imax)
-        else:
-            _rk4_held(derivative, s, nx, t, dt, held, stage, *kxs)
-            state = state_check(s, nx, n, electric, vmax, imax)
+        rk4_stage(s, k1, dt / 2, stage)
+        joint_rate(t + dt / 2, at_stage, 1)
+        rk4_stage(s, k2, dt / 2, stage)
+        joint_rate(t + dt / 2, at_stage, 2)
+        rk4_stage(s, k3, dt, stage)
+        joint_rate(t + dt, at_stage, 3)
+        state = rk4_combine(s, k1, k2, k3, k4, dt, nx, n, electric, vmax, imax)
         if lim is not None:
             s[2 * n:nx] = np.clip(s[2 * n:nx], -lim, lim)
             state = state_check(s, nx, n, electric, vmax, imax)
@@ -304,20 +303,6 @@ def rk4_combine(s, k1, k2, k3, k4, dt, nx, n, electric, max_joint_velocity, max_
     """:func:`rk4_update` of the joint state, then :func:`state_check` of the new state."""
     rk4_update(s, k1, k2, k3, k4, dt)
     return state_check(s, nx, n, electric, max_joint_velocity, max_current)
-
-
-def _rk4_held(derivative, s, nx, t, dt, held, stage, k1, k2, k3, k4):
-    """RK4 of the plant with the command held, Euler for the sampled controller's states."""
-    x, xs, u = s[:nx], stage[:nx], held.command
-    derivative(t, x, u, k1)
-    rk4_stage(x, k1, dt / 2, xs)
-    derivative(t + dt / 2, xs, u, k2)
-    rk4_stage(x, k2, dt / 2, xs)
-    derivative(t + dt / 2, xs, u, k3)
-    rk4_stage(x, k3, dt, xs)
-    derivative(t + dt, xs, u, k4)
-    rk4_update(x, k1, k2, k3, k4, dt)
-    s[nx:] = s[nx:] + dt * held.state_rate
 
 
 def _divergence(state: tuple[int, float], signals, max_task_error: float, options: SimulationOptions) -> str:

@@ -111,7 +111,7 @@ class Draw:
 
 def _varied_links(model: RobotModel) -> list[str]:
     """The URDF's links with an <inertial>, in file order, less the payload link."""
-    payload = model._payload_link(InertialPerturbation())
+    payload = model.payload_link()
     root = ET.fromstring(model.urdf_text)
     return [link.get("name") for link in root.findall("link")
             if link.find("inertial") is not None and link.get("name") != payload]

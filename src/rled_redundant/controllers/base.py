@@ -11,6 +11,7 @@ from typing import Protocol
 import numpy as np
 
 from .._numba import Pack, law, part
+from .._validation import positive_diagonal
 from .._products import dot, mv
 from ..adaptation import Modifications, bound_rate, bound_regressor, delta_rate, weight_rate
 from ..exceptions import ParameterError, SingularConfigurationError
@@ -114,14 +115,6 @@ class Controller(Protocol):
     def to_dict(self) -> dict: ...
 
 
-def _diag(value, size: int, label: str) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
-    if np.any(~(arr > 0)):
-        raise ParameterError(f"Gain {label} must be positive definite (all diagonal entries > 0), got {arr.tolist()}.")
-    arr.setflags(write=False)
-    return arr
-
-
 @dataclass(frozen=True, kw_only=True, eq=False)
 class TaskSpaceGains:
     """Gains of step 1 (eq. 29) and its adaptation (eqs. 35, 37).
@@ -145,10 +138,8 @@ class TaskSpaceGains:
     phi0: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
     def __post_init__(self) -> None:
-        a = np.atleast_1d(np.asarray(self.alpha, dtype=float))
-        object.__setattr__(self, "alpha", _diag(a, a.size, "alpha"))
-        k = np.atleast_1d(np.asarray(self.K1, dtype=float))
-        object.__setattr__(self, "K1", _diag(k, k.size, "K1"))
+        object.__setattr__(self, "alpha", positive_diagonal(self.alpha, "Gain alpha"))
+        object.__setattr__(self, "K1", positive_diagonal(self.K1, "Gain K1"))
         if self.gamma_W < 0 or self.gamma_phi < 0 or self.gamma_delta < 0 or self.delta0 < 0:
             raise ParameterError("TaskSpaceGains: adaptation gains, γ and δ(0) must be >= 0.")
         phi0 = np.asarray(self.phi0, dtype=float)
@@ -244,19 +235,19 @@ class TaskSpaceStage:
         Jw = known.joint_jacobians() if self._joint_jacobians else None
         return J6, Jdot6, M, C, G, z, errors, samples, g, gdot, Jw
 
-    def step_inputs_function(self):
-        """:meth:`step_inputs` as a plain function of ``(t, q, q̇)`` for the simulation step:
-        when the pack holds the reference and the subtask of a position task, only the known
-        model's terms are computed (its choices made once, :meth:`RobotModel.frame_dynamics_function`)."""
+    def fused_inputs(self):
+        """``(dynamics, views)`` for a fused controller step in the simulator, or None when the
+        pack does not hold the reference and the subtask of a position task: ``dynamics(q, q̇)``
+        gives the known model's ``(M, C, G)`` (:meth:`RobotModel.dynamics_function`) and leaves
+        in Pinocchio's data what ``views`` reads — ``(J_w, J̇_w, v_lin, v_ang, p, in_support,
+        joint Jacobians or None)``, from which the fused step computes the tip's J and J̇
+        (:func:`~rled_redundant.model.frame_jacobians_lwa`) instead of two more Pinocchio calls."""
         if self._python_reference or self._python_subtask or self.pose:
-            return self.step_inputs
-        frame_dynamics = self.known.frame_dynamics_function()
-        joint_jacobians = self.known.joint_jacobians() if self._joint_jacobians else None  # a view, updated in place
-
-        def step_inputs(t, q, v):
-            M, C, G, z, J6, Jdot6 = frame_dynamics(q, v)
-            return J6, Jdot6, M, C, G, z, None, None, None, None, joint_jacobians
-        return step_inputs
+            return None
+        known = self.known
+        views = known.kinematics_views()
+        return known.dynamics_function(), (*views, known.chain_structure()[2],
+                                           views[0] if self._joint_jacobians else None)
 
     def check(self, status: int, J6: np.ndarray, q: np.ndarray) -> None:
         """Raise :class:`SingularConfigurationError` for a fused step's status."""

@@ -16,7 +16,7 @@ import numpy as np
 from .._numba import Pack, law, part
 from .._products import dot
 from ..adaptation import Modifications
-from ..model import RobotModel
+from ..model import RobotModel, frame_jacobians_lwa
 from ..motors import MotorParameters, static_voltage
 from ..plant import plant_rate
 from ..rbf import RBFNetwork
@@ -74,9 +74,12 @@ class TorqueLevelController:
 
     @property
     def fused_step(self):
-        """``(law, constants)`` for the simulator's fused stage, as
+        """``(law, constants, dynamics, views)`` for the simulator's fused stage, or None, as
         :attr:`ProposedController.fused_step`."""
-        return torque_level_closed_loop, (self.pack.values, self.pack.bounds, self.stage.bound_max)
+        inputs = self.stage.fused_inputs()
+        if inputs is None:
+            return None
+        return (torque_level_closed_loop, (self.pack.values, self.pack.bounds, self.stage.bound_max), *inputs)
 
     def lyapunov(self, signals: dict, M: np.ndarray, inductance, zc: np.ndarray) -> float:
         """½eᵀe + ½rᵀMr + ½‖Ŵ‖²/γ_W + ½‖φ̂‖²/γ_φ + δ/γ (the torque-level part of eq. 39)."""
@@ -149,12 +152,13 @@ def torque_level_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_g
 
 
 @law
-def torque_level_closed_loop(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v,
+def torque_level_closed_loop(t, M, C, G, Jw, dJw, joint_linear, joint_angular, tip, in_support, joint_jacobians, q, v,
                              current, zc, values, bounds, bound_max, want_signals, command, out, plant_values,
                              plant_bounds, x, x_rate):
-    """:func:`torque_level_step`, then :func:`~rled_redundant.plant.plant_rate` for its command
-    (as :func:`~rled_redundant.controllers.proposed.proposed_closed_loop`)."""
-    status = torque_level_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v,
-                               current, zc, values, bounds, bound_max, want_signals, command, out)
+    """The tip's J, J̇, :func:`torque_level_step`, then :func:`~rled_redundant.plant.plant_rate`
+    for its command (as :func:`~rled_redundant.controllers.proposed.proposed_closed_loop`)."""
+    J6, Jdot6 = frame_jacobians_lwa(Jw, dJw, joint_linear, joint_angular, tip, in_support)
+    status = torque_level_step(t, J6, Jdot6, M, C, G, tip, None, None, None, None, joint_jacobians, q, v, current, zc,
+                               values, bounds, bound_max, want_signals, command, out)
     plant_rate(t, x, command, plant_values, plant_bounds, x_rate)
     return status

@@ -30,10 +30,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._numba import Pack, law, part
+from .._validation import positive_diagonal
 from .._products import dot, mv, vm
 from ..adaptation import Modifications, bound_rate, current_bound_regressor, delta_rate, robust_term, weight_rate
 from ..exceptions import ParameterError
-from ..model import RobotModel
+from ..model import RobotModel, frame_jacobians_lwa
 from ..motors import MotorParameters
 from ..plant import plant_rate
 from ..rbf import RBFNetwork, gaussian_basis
@@ -77,10 +78,7 @@ class CurrentLoopGains:
     psi0: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
     def __post_init__(self) -> None:
-        k = np.atleast_1d(np.asarray(self.Kd1, dtype=float))
-        if np.any(~(k > 0)):
-            raise ParameterError(f"K_d1 must be positive definite, got {k.tolist()}.")
-        object.__setattr__(self, "Kd1", k)
+        object.__setattr__(self, "Kd1", positive_diagonal(self.Kd1, "K_d1"))
         psi0 = np.asarray(self.psi0, dtype=float)
         if psi0.shape != (2,) or np.any(psi0 < 0):
             raise ParameterError(f"CurrentLoopGains.psi0 must be 2 non-negative entries, got {psi0.tolist()}.")
@@ -180,15 +178,18 @@ class ProposedController:
 
     @property
     def fused_step(self):
-        """``(law, constants)`` for the simulator's fused stage: ``law(t, *inputs, q, q̇, I, z_c,
-        *constants, want_signals, command, out, *plant_constants, x, ẋ)`` with ``inputs`` from
-        :meth:`TaskSpaceStage.step_inputs_function` is :meth:`evaluate` without its Python
-        wrapper (U into ``command``, ``[ż_c, signals]`` into ``out``) followed by the plant's
-        rate for that U (:attr:`RLEDPlant.fused_rate`), and returns the status of step 1.
-        None for the MODEL feedforward, whose İ̂_d is computed in Python."""
-        if self._feedforward == _MODEL:
+        """``(law, constants, dynamics, views)`` for the simulator's fused stage, or None (the
+        MODEL feedforward, whose İ̂_d is computed in Python; a reference, subtask or task the
+        pack does not hold, see :meth:`TaskSpaceStage.fused_inputs`). With ``M, C, G =
+        dynamics(q, q̇)``, ``law(t, M, C, G, *views, q, q̇, I, z_c, *constants, want_signals,
+        command, out, *plant_constants, x, ẋ)`` is :meth:`evaluate` without its Python wrapper
+        (U into ``command``, ``[ż_c, signals]`` into ``out``) followed by the plant's rate for
+        that U (:attr:`RLEDPlant.fused_rate`); it returns the status of step 1."""
+        inputs = self.stage.fused_inputs()
+        if self._feedforward == _MODEL or inputs is None:
             return None
-        return proposed_closed_loop, (self.pack.values, self.pack.bounds, self.stage.bound_max, self._feedforward, None)
+        constants = (self.pack.values, self.pack.bounds, self.stage.bound_max, self._feedforward, None)
+        return (proposed_closed_loop, constants, *inputs)
 
     @property
     def max_sample_period(self) -> float | None:
@@ -320,15 +321,16 @@ def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given
 
 
 @law
-def proposed_closed_loop(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v, current,
-                         zc, values, bounds, bound_max, feedforward, Id_rate_model, want_signals, command, out,
+def proposed_closed_loop(t, M, C, G, Jw, dJw, joint_linear, joint_angular, tip, in_support, joint_jacobians, q, v,
+                         current, zc, values, bounds, bound_max, feedforward, Id_rate_model, want_signals, command, out,
                          plant_values, plant_bounds, x, x_rate):
-    """:func:`proposed_step`, then :func:`~rled_redundant.plant.plant_rate` of the plant state
-    ``x`` for its U: one RK4 stage of the closed loop but the arm's acceleration (one call
-    from Python instead of two; see :attr:`ProposedController.fused_step`)."""
-    status = proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given, joint_jacobians, q, v,
-                           current, zc, values, bounds, bound_max, feedforward, Id_rate_model, want_signals, command,
-                           out)
+    """The tip's J, J̇ (:func:`~rled_redundant.model.frame_jacobians_lwa`), :func:`proposed_step`,
+    then :func:`~rled_redundant.plant.plant_rate` of the plant state ``x`` for its U: one RK4
+    stage of the closed loop but the arm's acceleration, in one call from Python (see
+    :attr:`ProposedController.fused_step`)."""
+    J6, Jdot6 = frame_jacobians_lwa(Jw, dJw, joint_linear, joint_angular, tip, in_support)
+    status = proposed_step(t, J6, Jdot6, M, C, G, tip, None, None, None, None, joint_jacobians, q, v, current, zc,
+                           values, bounds, bound_max, feedforward, Id_rate_model, want_signals, command, out)
     plant_rate(t, x, command, plant_values, plant_bounds, x_rate)
     return status
 
