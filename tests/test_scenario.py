@@ -230,3 +230,34 @@ def test_a_missing_file_lists_the_shipped_scenarios(tmp_path):
 def test_a_partial_file_keeps_the_defaults(tmp_path):
     s = load_scenario(write(tmp_path, "name = 'mine'\n[simulation]\nhorizon = 3.0\n"))
     assert s.name == "mine" and s.simulation.horizon == 3.0 and s.simulation.dt == 1e-3
+
+
+def test_a_file_extending_the_paper_changes_only_what_it_states(tmp_path):
+    # the variant keeps every other key of paper.toml (the feedforward, the networks' other
+    # keys), where a file without `extends` would take the dataclass defaults
+    path = tmp_path / "variant.toml"
+    path.write_text('extends = "paper"\nname = "faster"\n[controller]\nK1 = 50.0\n'
+                    '[controller.network]\nnodes = 7\n[simulation]\nhorizon = 2.0\n')
+    variant, paper = load_scenario(path), load_scenario("paper")
+    assert variant.name == "faster"
+    assert variant.controller.K1 == 50.0 and variant.simulation.horizon == 2.0
+    assert variant.controller.network.nodes == 7
+    assert variant.controller.network.width == paper.controller.network.width
+    assert variant.controller.feedforward == paper.controller.feedforward == "filter"
+    assert variant.replace(**{"name": paper.name, "controller.K1": paper.controller.K1,
+                              "controller.network": paper.controller.network,
+                              "simulation.horizon": paper.simulation.horizon}) == paper
+    # a file next to it may be extended by its relative path, and so on down a chain
+    (tmp_path / "child.toml").write_text('extends = "variant.toml"\n[controller]\nKd1 = 1.0\n')
+    child = load_scenario(tmp_path / "child.toml")
+    assert child.controller.Kd1 == 1.0 and child.controller.K1 == 50.0 and child.name == "faster"
+
+
+def test_extends_cycles_and_unknown_bases_are_refused(tmp_path):
+    (tmp_path / "a.toml").write_text('extends = "b.toml"\n')
+    (tmp_path / "b.toml").write_text('extends = "a.toml"\n')
+    with pytest.raises(ScenarioError, match="cycle"):
+        load_scenario(tmp_path / "a.toml")
+    (tmp_path / "c.toml").write_text('extends = "nowhere"\n')
+    with pytest.raises(ScenarioError, match="No shipped scenario 'nowhere'.*paper"):
+        load_scenario(tmp_path / "c.toml")

@@ -611,23 +611,56 @@ def shipped_scenarios() -> list[str]:
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A scenario from a TOML file, or a shipped one by name (``"paper"``)."""
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ScenarioError(f"Scenario file not found: '{path}'. Shipped scenarios: {', '.join(shipped_scenarios())}.")
-        text = path.read_text()
-    else:
-        res = resources.files("rled_redundant.scenarios").joinpath(f"{name_or_path}.toml")
-        if not res.is_file():
-            raise ScenarioError(f"No shipped scenario '{name_or_path}' and no such file. "
-                                f"Shipped scenarios: {', '.join(shipped_scenarios())}.")
-        text = res.read_text()
+    """A scenario from a TOML file, or a shipped one by name (``"paper"``).
+
+    A file may start with ``extends = "paper"`` (a shipped name, or a path relative to the
+    file): its tables then complete that scenario, key by key (nested tables too), so a
+    variant states only what it changes. Without ``extends``, every key left out takes the
+    default of its dataclass, which is not necessarily paper.toml's.
+    """
+    return scenario_from_dict(_scenario_data(name_or_path, ()))
+
+
+def _scenario_data(name_or_path: str | Path, chain: tuple[str, ...]) -> dict:
+    """The tables of a scenario file, merged over those of the scenario it ``extends``."""
+    text, where = _scenario_text(name_or_path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{name_or_path} is not valid TOML: {exc}.") from None
-    return scenario_from_dict(data)
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ScenarioError(f"{name_or_path}: extends = {base!r} must name a shipped scenario or a file.")
+    key = str(where or name_or_path)
+    if key in chain:
+        raise ScenarioError(f"Scenario files extend each other in a cycle: {' -> '.join((*chain, key))}.")
+    if where is not None and not Path(base).is_absolute() and (where.parent / base).exists():
+        base = where.parent / base
+    return _merged(_scenario_data(base, (*chain, key)), data)
+
+
+def _scenario_text(name_or_path: str | Path) -> tuple[str, Path | None]:
+    """The TOML text of a scenario file (and its path), or of a shipped one by name (None)."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ScenarioError(f"Scenario file not found: '{path}'. Shipped scenarios: {', '.join(shipped_scenarios())}.")
+        return path.read_text(), path
+    res = resources.files("rled_redundant.scenarios").joinpath(f"{name_or_path}.toml")
+    if not res.is_file():
+        raise ScenarioError(f"No shipped scenario '{name_or_path}' and no such file. "
+                            f"Shipped scenarios: {', '.join(shipped_scenarios())}.")
+    return res.read_text(), None
+
+
+def _merged(base: dict, over: dict) -> dict:
+    """``over`` on top of ``base``: tables merged key by key, other values replaced."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merged(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
 
 
 PAPER_CASES = {"g1": "none", "g2": "manipulability", "g3": "case3_text"}
