@@ -4,9 +4,9 @@ the Pinocchio floor of the same step.
     python benchmarks/bench_step.py [--quick] [--repeat N] [--no-compile]
 
 For each case (the paper's g1 and g2 with the proposed controller, the Panda on a 3-D
-circle, a 4-link planar arm; and g1 with the controller sampled at 1 kHz, zero-order hold, as
-a digital controller runs — not the reproduction's continuous controller, which RK4 evaluates
-four times a step) and each horizon it prints, measured in fresh subprocesses, best of N:
+circle, a 4-link planar arm; the controllers are continuous, evaluated in each of RK4's four
+stages, as in the reproduction) and each horizon it prints, measured in fresh subprocesses,
+best of N (a case may also give a controller sample period, ``CASES``):
 
 * wall and CPU time of the run and the real-time factor (simulated seconds per wall second);
 * the per-step cost split, from an instrumented run (the split adds a little overhead of its
@@ -45,7 +45,6 @@ CASES = {  # label: (scenario, paper case, controller sample period in steps or 
     "paper g2 (3R, manipulability)": ("paper", "g2", None),
     "panda 3-D circle (proposed)": ("panda_circle", None, None),
     "planar 4R (proposed)": ("planar_4r", None, None),
-    "paper g1, sampled at 1 kHz": ("paper", "g1", 1),
 }
 HERE = Path(__file__).resolve().parent
 
