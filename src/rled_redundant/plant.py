@@ -22,7 +22,7 @@ articulated-body algorithm.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Sequence
 
 import math

@@ -249,6 +249,22 @@ class TaskSpaceStage:
         return known.dynamics_function(), (*views, known.chain_structure()[2],
                                            views[0] if self._joint_jacobians else None)
 
+    def evaluate_with(self, law, t, q, v, current, zc, constants: tuple, want_signals: bool, state_size: int,
+                      signal_layout: StateLayout) -> ControlOutput:
+        """A controller's evaluation through its compiled step ``law(t, *step_inputs(t, q, q̇), q, q̇,
+        I, z_c, *constants, want_signals, command, out)``, which writes the command and
+        ``[ż_c, signals]`` and returns the status of step 1 (raised here as an error)."""
+        inputs = self.step_inputs(t, q, v)
+        command = np.empty(self.known.n)
+        out = np.empty(state_size + (signal_layout.size if want_signals else 0))
+        try:
+            status = law(float(t), *inputs, q, v, current, zc, *constants, want_signals, command, out)
+        except np.linalg.LinAlgError:
+            status = SINGULAR
+        self.check(status, inputs[0], q)
+        signals = SignalRow(out[state_size:], signal_layout) if want_signals else None
+        return ControlOutput(command, out[:state_size], signals)
+
     def check(self, status: int, J6: np.ndarray, q: np.ndarray) -> None:
         """Raise :class:`SingularConfigurationError` for a fused step's status."""
         if status == REGULAR:

@@ -21,7 +21,7 @@ from ..motors import MotorParameters, static_voltage
 from ..plant import plant_rate
 from ..rbf import RBFNetwork
 from .base import (
-    _INV_DENOMINATOR, SINGULAR, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains, TaskSpaceStage,
+    _INV_DENOMINATOR, STAGE_PARTS, ControlOutput, StateLayout, TaskSpaceGains, TaskSpaceStage,
     put, task_space_step,
 )
 
@@ -49,7 +49,6 @@ class TorqueLevelController:
         mm = motor_model
         self.pack = Pack(*self.stage.parts, none if mm is None else mm.torque_constant,
                          none if mm is None else mm.resistance, none if mm is None else mm.back_emf_constant)
-        self._sizes = (self.layout.size, self.layout.size + self.signal_layout.size)
 
     def initial_state(self, t: float = 0.0, q=None, v=None, current=None) -> np.ndarray:
         L = self.layout
@@ -58,19 +57,9 @@ class TorqueLevelController:
     def evaluate(self, t, q, v, current, zc, want_signals=False) -> ControlOutput:
         """Eq. 29 as a torque (or, with the motor model, its static voltage) with the rates of
         eqs. 35 and 37: one call into :func:`torque_level_step`."""
-        stage = self.stage
-        inputs = stage.step_inputs(t, q, v)
-        n, sizes = stage.known.n, self._sizes
-        command, out = np.empty(n), np.empty(sizes[want_signals])
-        pack = self.pack
-        try:
-            status = torque_level_step(float(t), *inputs, q, v, current, zc, pack.values, pack.bounds,
-                                       stage.bound_max, want_signals, command, out)
-        except np.linalg.LinAlgError:
-            status = SINGULAR
-        stage.check(status, inputs[0], q)
-        end = sizes[0]
-        return ControlOutput(command, out[:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
+        constants = (self.pack.values, self.pack.bounds, self.stage.bound_max)
+        return self.stage.evaluate_with(torque_level_step, t, q, v, current, zc, constants, want_signals,
+                                        self.layout.size, self.signal_layout)
 
     @property
     def fused_step(self):

@@ -39,7 +39,7 @@ from ..motors import MotorParameters
 from ..plant import plant_rate
 from ..rbf import RBFNetwork, gaussian_basis
 from .base import (
-    _INV_DENOMINATOR, _STAGE_GAINS, SINGULAR, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains,
+    _INV_DENOMINATOR, _STAGE_GAINS, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains,
     TaskSpaceStage, network_parts, put, task_space_step,
 )
 
@@ -134,7 +134,6 @@ class ProposedController:
                          current_network.input_scale, current_network.input_offset,
                          (cg.gamma_W1, cg.gamma_psi, cg.gamma_delta1, modifications.delta1_floor, filter_time_constant))
         self._feedforward = _FEEDFORWARD[self.feedforward]
-        self._sizes = (self.layout.size, self.layout.size + self.signal_layout.size)
         self._lyapunov_slices = tuple(self.signal_layout.slices[k] for k in ("e", "r", "e1"))
         g = self.stage.gains
         self._lyapunov_gains = np.array([g.gamma_W, current_gains.gamma_W1, g.gamma_phi, current_gains.gamma_psi,
@@ -163,18 +162,9 @@ class ProposedController:
             W, phi, delta = L.view(zc, "W"), L.view(zc, "phi"), L.view(zc, "delta")
             _, dW, dphi, ddelta, *_ = stage.evaluate(t, q, v, W, phi, delta)
             Id_rate = self._desired_current_rate(t, q, v, current, W, phi, delta, dW, dphi, ddelta)
-        inputs = stage.step_inputs(t, q, v)
-        n, sizes = stage.known.n, self._sizes
-        command, out = np.empty(n), np.empty(sizes[want_signals])
-        pack = self.pack
-        try:
-            status = proposed_step(float(t), *inputs, q, v, current, zc, pack.values, pack.bounds, stage.bound_max,
-                                   self._feedforward, Id_rate, want_signals, command, out)
-        except np.linalg.LinAlgError:
-            status = SINGULAR
-        stage.check(status, inputs[0], q)
-        end = sizes[0]
-        return ControlOutput(command, out[:end], SignalRow(out[end:], self.signal_layout) if want_signals else None)
+        constants = (self.pack.values, self.pack.bounds, stage.bound_max, self._feedforward, Id_rate)
+        return stage.evaluate_with(proposed_step, t, q, v, current, zc, constants, want_signals, self.layout.size,
+                                   self.signal_layout)
 
     @property
     def fused_step(self):
