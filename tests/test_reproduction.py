@@ -151,3 +151,27 @@ def test_tables_without_runs_still_show_the_papers_numbers():
     assert [r["link"] for r in rows] == [1, 2, 3]
     assert [r["g3_voltage_paper"] for r in rows] == list(TABLE2["g3"]["voltage"])
     assert rows[0]["g1_current_ours"] is None
+
+
+def test_table3_marks_runs_that_stopped_early():
+    # a run that diverged is in the table with its L²[e] over the part it ran, marked, and the
+    # footnote says where and why it stopped
+    from rled_redundant.reproduction import RunRecord, format_table3
+
+    t = np.linspace(0.0, 1.0, 11)
+    def record(case, controller, status):
+        e = np.column_stack([0.01 * np.ones_like(t), 0.02 * np.ones_like(t)])
+        res = Results(t=t, signals={"e": e, "e_N": np.zeros((t.size, 3))}, config={}, status=status)
+        return RunRecord(case, controller, res)
+    records = [record("g1", "proposed", "completed"),
+               record("g1", "baseline", "diverged at t = 2.529 s: a joint velocity reached 50.6 rad/s (limit 50)"),
+               record("g2", "baseline_torque", "diverged at t = 13.679 s: a joint velocity reached 70.9 rad/s")]
+    text = format_table3(records)
+    g1 = next(line for line in text.splitlines() if line.startswith("g1"))
+    assert "0.0100 (paper" in g1 and "0.0100* (paper" in g1  # proposed plain, baseline marked
+    assert "g2 (0.0100, 0.0200)*" in text
+    assert "* g1 baseline: diverged at t = 2.529 s" in text
+    assert "* g2 baseline_torque: diverged at t = 13.679 s" in text
+    assert "* g1 proposed" not in text
+    rows = table3_rows(records)
+    assert rows[1]["baseline_torque_plant_status"].startswith("diverged at t = 13.679 s")

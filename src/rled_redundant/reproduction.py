@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Callable
 
 from . import metrics
-from .results import Results
+from .results import COMPLETED, Results
 from .scenario import PAPER_CASES, Scenario, paper_scenario, run
 
 __all__ = ["PAPER_TABLE3", "PAPER_TABLE2", "reproduce", "RunRecord", "table3_rows", "table2_rows",
@@ -132,6 +132,7 @@ def table3_rows(records: list[RunRecord]) -> list[dict]:
             row[f"baseline_torque_plant_e{i + 1}_ours"] = None if bt is None else bt["rmse"][i]
         row["proposed_status"] = None if p is None else p["status"]
         row["baseline_status"] = None if b is None else b["status"]
+        row["baseline_torque_plant_status"] = None if bt is None else bt["status"]
         rows.append(row)
     return rows
 
@@ -184,19 +185,33 @@ def write_outputs(out: Path, records: list[RunRecord]) -> None:
 
 def format_table3(records: list[RunRecord]) -> str:
     lines = ["Table 3: L2[e] (eq. 50) [m], ours vs paper",
-             f"{'case':5s} {'proposed e1':>22s} {'baseline e1':>22s} {'proposed e2':>22s} {'baseline e2':>22s}"]
+             f"{'case':5s} {'proposed e1':>23s} {'baseline e1':>23s} {'proposed e2':>23s} {'baseline e2':>23s}"]
+    stopped = []  # runs that ended before the horizon: their L²[e] is over the part they ran
+
+    def mark(row, ctrl, status_key):
+        status = row[status_key]
+        if status is None or status == COMPLETED:
+            return ""
+        if (row["case"], ctrl) not in {(c, k) for c, k, _ in stopped}:
+            stopped.append((row["case"], ctrl, status))
+        return "*"
+
     for row in table3_rows(records):
         cells = []
         for i in (1, 2):
             for ctrl in CONTROLLERS:
                 ours = row[f"{ctrl}_e{i}_ours"]
-                cells.append(f"{'—' if ours is None else f'{ours:.4f}':>9s} (paper {row[f'{ctrl}_e{i}_paper']:.4f})")
-        lines.append(f"{row['case']:5s} {cells[0]:>22s} {cells[1]:>22s} {cells[2]:>22s} {cells[3]:>22s}")
+                star = mark(row, ctrl, f"{ctrl}_status")
+                cells.append(f"{'—' if ours is None else f'{ours:.4f}{star}':>10s} (paper {row[f'{ctrl}_e{i}_paper']:.4f})")
+        lines.append(f"{row['case']:5s} {cells[0]:>23s} {cells[1]:>23s} {cells[2]:>23s} {cells[3]:>23s}")
     torque = [row for row in table3_rows(records) if row["baseline_torque_plant_e1_ours"] is not None]
     if torque:
         lines.append("baseline on the torque-driven arm it was designed for (no motors): " + "; ".join(
             f"{row['case']} ({row['baseline_torque_plant_e1_ours']:.4f}, {row['baseline_torque_plant_e2_ours']:.4f})"
+            f"{mark(row, TORQUE_PLANT_BASELINE, 'baseline_torque_plant_status')}"
             for row in torque))
+    for case, ctrl, status in stopped:
+        lines.append(f"* {case} {ctrl}: {status} (L2[e] over the part it ran)")
     return "\n".join(lines)
 
 
