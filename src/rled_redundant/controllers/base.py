@@ -102,7 +102,13 @@ class ControlOutput:
 
 
 class Controller(Protocol):
-    """``u, ż_c = c(t, q, q̇, I, z_c)``: a system with its own state (python-control style)."""
+    """``u, ż_c = c(t, q, q̇, I, z_c)``: a system with its own state (python-control style).
+
+    That is all the simulator needs. A controller may also offer ``fused_step`` (see
+    :attr:`~rled_redundant.controllers.proposed.ProposedController.fused_step`): its compiled
+    law with the plant's rate in one call, which the simulator then uses in place of
+    :meth:`evaluate` for continuous runs; the results must be the same bit for bit.
+    """
 
     output_kind: str  # "voltage" or "torque"
     layout: StateLayout
