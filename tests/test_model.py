@@ -397,7 +397,7 @@ def test_frame_jacobians_from_the_kinematics_views_are_pinocchios_bit_for_bit(ar
     support = model.chain_structure()[2]
     for _ in range(50):
         q, v = rng.uniform(-2, 2, model.n), rng.uniform(-2, 2, model.n)
-        M, C, G = dynamics(q, v)
+        M, C, G, _ = dynamics(q, v)
         J, Jdot = frame_jacobians_lwa(*views, support)
         M0, C0, G0, J0, Jdot0, placement = model.frame_dynamics(q, v)
         np.testing.assert_array_equal(J, J0)

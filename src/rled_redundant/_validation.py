@@ -8,7 +8,7 @@ import numpy as np
 
 from .exceptions import ParameterError
 
-__all__ = ["vector", "positive_diagonal"]
+__all__ = ["vector", "positive_diagonal", "nonnegative_entries"]
 
 
 def vector(value: float | Sequence[float], n: int | None, label: str, item: str = "joint") -> np.ndarray:
@@ -35,4 +35,12 @@ def positive_diagonal(value: float | Sequence[float], label: str, n: int | None 
     arr = vector(value, n, label)
     if np.any(~(arr > 0)):
         raise ParameterError(f"{label} must be positive definite (every diagonal entry > 0), got {arr.tolist()}.")
+    return arr
+
+
+def nonnegative_entries(value: Sequence[float], n: int, label: str, note: str = "") -> np.ndarray:
+    """``value`` as a float vector of exactly ``n`` entries, each >= 0 (an initial adaptive bound)."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n,) or np.any(arr < 0):
+        raise ParameterError(f"{label} must be {n} non-negative entries{note}, got {arr.tolist()}.")
     return arr

@@ -311,42 +311,17 @@ class RobotModel:
     def frame_dynamics(self, q: np.ndarray, v: np.ndarray) -> tuple:
         """:meth:`task_and_dynamics` with the tip's whole 6-D LOCAL_WORLD_ALIGNED Jacobian and
         its time variation, of which the task's J and J̇ are the first m rows."""
+        M, C, G, placement = self.dynamics_function()(q, v)
         model, data, tip = self.model, self.data, self.tip_id
-        M = _crba(model, data, q)
-        if not self._crba_symmetric:
-            M[self._lower] = M.T[self._lower]  # Pinocchio versions whose crba fills the upper triangle only
-        G = _gravity(model, data, q) if self._has_gravity else self._no_gravity
-        # computeCoriolisMatrix also fills the joint Jacobians and their time variation, with the
-        # arithmetic of computeJointJacobiansTimeVariation (tests/test_model.py checks it bit for bit)
-        C = _coriolis(model, data, q, v)
-        placement = _frame_placement(model, data, tip)
         return M, C, G, _frame_jacobian(model, data, tip, _LWA), _frame_jacobian_rate(model, data, tip, _LWA), placement
 
     def dynamics_function(self):
-        """A plain function ``(q, q̇) -> (M, C, G)`` for the simulation step, with this model's
-        choices (gravity, Pinocchio's crba layout) made once. It makes the Pinocchio calls of
-        :meth:`frame_dynamics` but the two frame Jacobians, and leaves in Pinocchio's data what
-        :meth:`kinematics_views` reads, from which :func:`frame_jacobians_lwa` computes them."""
-        model, data, tip, lower, no_gravity = self.model, self.data, self.tip_id, self._lower, self._no_gravity
-        crba, coriolis, placement = _crba, _coriolis, _frame_placement
-        gravity = _gravity if self._has_gravity else None
-        if self._crba_symmetric and gravity is not None:
-            def dynamics(q, v):
-                M, G, C = crba(model, data, q), gravity(model, data, q), coriolis(model, data, q, v)
-                placement(model, data, tip)
-                return M, C, G
-        else:
-            symmetric = self._crba_symmetric
-
-            def dynamics(q, v):
-                M = crba(model, data, q)
-                if not symmetric:
-                    M[lower] = M.T[lower]
-                G = no_gravity if gravity is None else gravity(model, data, q)
-                C = coriolis(model, data, q, v)
-                placement(model, data, tip)
-                return M, C, G
-        return dynamics
+        """A plain function ``(q, q̇) -> (M, C, G, tip placement)`` bound to this model and its
+        choices (gravity, Pinocchio's crba layout), for the simulation step (:func:`_dynamics_terms`):
+        the Pinocchio calls of :meth:`frame_dynamics` but the two frame Jacobians, which
+        :func:`frame_jacobians_lwa` computes from what it leaves in :meth:`kinematics_views`."""
+        return functools.partial(_dynamics_terms, self.model, self.data, self.tip_id, self._crba_symmetric,
+                                 self._lower, self._has_gravity, self._no_gravity)
 
     def kinematics_views(self) -> tuple:
         """``(J_w, J̇_w, v_lin, v_ang, p)``: views into Pinocchio's data, updated in place by each
@@ -638,6 +613,18 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
 _crba, _gravity, _coriolis = pin.crba, pin.computeGeneralizedGravity, pin.computeCoriolisMatrix
 _frame_placement, _frame_jacobian = pin.updateFramePlacement, pin.getFrameJacobian
 _frame_jacobian_rate, _LWA = pin.getFrameJacobianTimeVariation, pin.LOCAL_WORLD_ALIGNED
+
+
+def _dynamics_terms(model, data, tip, crba_symmetric, lower, has_gravity, no_gravity, q, v):
+    """``(M, C, G, tip placement)`` at ``(q, q̇)`` (see :meth:`RobotModel.dynamics_function`)."""
+    M = _crba(model, data, q)
+    if not crba_symmetric:
+        M[lower] = M.T[lower]  # Pinocchio versions whose crba fills the upper triangle only
+    G = _gravity(model, data, q) if has_gravity else no_gravity
+    # computeCoriolisMatrix also fills the joint Jacobians and their time variation, with the
+    # arithmetic of computeJointJacobiansTimeVariation (tests/test_model.py checks it bit for bit)
+    C = _coriolis(model, data, q, v)
+    return M, C, G, _frame_placement(model, data, tip)
 
 
 def _crba_is_symmetric(model: pin.Model) -> bool:

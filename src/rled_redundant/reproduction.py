@@ -186,14 +186,13 @@ def write_outputs(out: Path, records: list[RunRecord]) -> None:
 def format_table3(records: list[RunRecord]) -> str:
     lines = ["Table 3: L2[e] (eq. 50) [m], ours vs paper",
              f"{'case':5s} {'proposed e1':>23s} {'baseline e1':>23s} {'proposed e2':>23s} {'baseline e2':>23s}"]
-    stopped = []  # runs that ended before the horizon: their L²[e] is over the part they ran
+    stopped = {}  # (case, controller) → status of the runs that ended before the horizon
 
     def mark(row, ctrl, status_key):
         status = row[status_key]
         if status is None or status == COMPLETED:
             return ""
-        if (row["case"], ctrl) not in {(c, k) for c, k, _ in stopped}:
-            stopped.append((row["case"], ctrl, status))
+        stopped[(row["case"], ctrl)] = status
         return "*"
 
     for row in table3_rows(records):
@@ -210,7 +209,7 @@ def format_table3(records: list[RunRecord]) -> str:
             f"{row['case']} ({row['baseline_torque_plant_e1_ours']:.4f}, {row['baseline_torque_plant_e2_ours']:.4f})"
             f"{mark(row, TORQUE_PLANT_BASELINE, 'baseline_torque_plant_status')}"
             for row in torque))
-    for case, ctrl, status in stopped:
+    for (case, ctrl), status in stopped.items():
         lines.append(f"* {case} {ctrl}: {status} (L2[e] over the part it ran)")
     return "\n".join(lines)
 

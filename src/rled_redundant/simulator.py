@@ -145,7 +145,7 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
 
         def joint_rate(t, at, i, want=False):
             q, v, current, x, z = at
-            M, C, G = dynamics(q, v)  # the known model's terms; J, J̇ from `views`, in the law
+            M, C, G, _ = dynamics(q, v)  # the known model's terms; J, J̇ from `views`, in the law
             command, out, qdd = commands[i], outs[i], qdds[i]
             try:  # the controller's law, then the plant's: q̇, İ, and the net torque in q̈'s place
                 status = law(t, M, C, G, *views, q, v, current, z, *constants, want, command, out, pv, pb, x, kxs[i])
@@ -317,8 +317,8 @@ def _divergence(state: tuple[int, float], signals, max_task_error: float, option
     if code == 4:
         return f"a motor current reached {value:.3g} A (limit {options.max_current:g})"
     if signals is not None and "e" in signals:
-        e = signals.values[signals.layout.slices["e"]] if isinstance(signals, SignalRow) else signals["e"]
-        enorm = math.sqrt(dot(np.asarray(e, dtype=float), np.asarray(e, dtype=float)))
+        e = np.asarray(signals["e"], dtype=float)
+        enorm = math.sqrt(dot(e, e))
         if not math.isfinite(enorm) or enorm > max_task_error:
             return f"the task error reached {enorm:.3g} m (limit {options.max_task_error:g})"
     return ""

@@ -11,18 +11,17 @@ from typing import Protocol
 import numpy as np
 
 from .._numba import Pack, law, part
-from .._validation import positive_diagonal
+from .._validation import nonnegative_entries, positive_diagonal
 from .._products import dot, mv
 from ..adaptation import Modifications, bound_rate, bound_regressor, delta_rate, weight_rate
 from ..exceptions import ParameterError, SingularConfigurationError
 from ..model import ModelTerms, RobotModel, TaskKind, chain_jacobian_derivatives
 from ..rbf import RBFNetwork, gaussian_basis
 from ..redundancy import (
-    MANIPULABILITY_FLOOR, JointLimitAvoidance, LinearSubtask, ManipulabilityGradient, NoSubtask, joint_limit_subtask,
-    linear_subtask, manipulability_gradient,
+    MANIPULABILITY_FLOOR, JointLimitAvoidance, LinearSubtask, ManipulabilityGradient, NoSubtask, _singular_message,
+    joint_limit_subtask, linear_subtask, manipulability, manipulability_gradient,
 )
 from ..reference import CircleReference, SinusoidReference, circle_sample, sinusoid_sample
-from ..redundancy import _singular_message, manipulability
 from .task_space import (
     TaskTerms, _pose_errors, eq29, network_input, network_input_dim, network_input_law, task_errors, task_space_law,
     task_space_terms,
@@ -148,10 +147,7 @@ class TaskSpaceGains:
         object.__setattr__(self, "K1", positive_diagonal(self.K1, "Gain K1"))
         if self.gamma_W < 0 or self.gamma_phi < 0 or self.gamma_delta < 0 or self.delta0 < 0:
             raise ParameterError("TaskSpaceGains: adaptation gains, γ and δ(0) must be >= 0.")
-        phi0 = np.asarray(self.phi0, dtype=float)
-        if phi0.shape != (4,) or np.any(phi0 < 0):
-            raise ParameterError(f"TaskSpaceGains.phi0 must be 4 non-negative entries (eq. 28), got {phi0.tolist()}.")
-        object.__setattr__(self, "phi0", phi0)
+        object.__setattr__(self, "phi0", nonnegative_entries(self.phi0, 4, "TaskSpaceGains.phi0", " (eq. 28)"))
 
     def sized(self, m: int, n: int) -> "TaskSpaceGains":
         from dataclasses import replace
@@ -244,7 +240,7 @@ class TaskSpaceStage:
     def fused_inputs(self):
         """``(dynamics, views)`` for a fused controller step in the simulator, or None when the
         pack does not hold the reference and the subtask of a position task: ``dynamics(q, q̇)``
-        gives the known model's ``(M, C, G)`` (:meth:`RobotModel.dynamics_function`) and leaves
+        gives the known model's ``(M, C, G, tip placement)`` (:meth:`RobotModel.dynamics_function`) and leaves
         in Pinocchio's data what ``views`` reads — ``(J_w, J̇_w, v_lin, v_ang, p, in_support,
         joint Jacobians or None)``, from which the fused step computes the tip's J and J̇
         (:func:`~rled_redundant.model.frame_jacobians_lwa`) instead of two more Pinocchio calls."""
@@ -461,3 +457,15 @@ def put(out, j, x):
     """Write ``x`` into ``out`` from ``j`` on; return where it ends."""
     out[j:j + x.size] = x
     return j + x.size
+
+
+@law
+def put_task_signals(out, j, z, zd, e, eN, r, g):
+    """Write the signals of step 1 that every controller's ``signal_layout`` starts with —
+    ``z, z_d, e, e_N, r, g`` — into ``out`` from ``j`` on; return where they end."""
+    j = put(out, j, z)
+    j = put(out, j, zd)
+    j = put(out, j, e)
+    j = put(out, j, eN)
+    j = put(out, j, r)
+    return put(out, j, g)

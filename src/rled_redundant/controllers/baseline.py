@@ -22,7 +22,7 @@ from ..plant import plant_rate
 from ..rbf import RBFNetwork
 from .base import (
     _INV_DENOMINATOR, STAGE_PARTS, ControlOutput, StateLayout, TaskSpaceGains, TaskSpaceStage,
-    put, task_space_step,
+    put, put_task_signals, task_space_step,
 )
 
 __all__ = ["TorqueLevelController"]
@@ -121,12 +121,7 @@ def torque_level_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_g
     rate[k + 4] = ddelta
     if want_signals:  # in the order of TorqueLevelController.signal_layout
         j = k + 5
-        j = put(out, j, z_task)
-        j = put(out, j, zd)
-        j = put(out, j, e)
-        j = put(out, j, eN)
-        j = put(out, j, r)
-        j = put(out, j, g)
+        j = put_task_signals(out, j, z_task, zd, e, eN, r, g)
         j = put(out, j, tau)
         w = W.ravel()
         out[j], out[j + 1], out[j + 2] = rho, delta, math.sqrt(dot(w, w))           # ρ̂, δ, ‖Ŵ‖

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._numba import Pack, law, part
-from .._validation import positive_diagonal
+from .._validation import nonnegative_entries, positive_diagonal
 from .._products import dot, mv, vm
 from ..adaptation import Modifications, bound_rate, current_bound_regressor, delta_rate, robust_term, weight_rate
 from ..exceptions import ParameterError
@@ -40,7 +40,7 @@ from ..plant import plant_rate
 from ..rbf import RBFNetwork, gaussian_basis
 from .base import (
     _INV_DENOMINATOR, _STAGE_GAINS, STAGE_PARTS, ControlOutput, SignalRow, StateLayout, TaskSpaceGains,
-    TaskSpaceStage, network_parts, put, task_space_step,
+    TaskSpaceStage, network_parts, put, put_task_signals, task_space_step,
 )
 
 __all__ = ["CurrentFeedforward", "CurrentLoopGains", "ProposedController"]
@@ -79,10 +79,7 @@ class CurrentLoopGains:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "Kd1", positive_diagonal(self.Kd1, "K_d1"))
-        psi0 = np.asarray(self.psi0, dtype=float)
-        if psi0.shape != (2,) or np.any(psi0 < 0):
-            raise ParameterError(f"CurrentLoopGains.psi0 must be 2 non-negative entries, got {psi0.tolist()}.")
-        object.__setattr__(self, "psi0", psi0)
+        object.__setattr__(self, "psi0", nonnegative_entries(self.psi0, 2, "CurrentLoopGains.psi0"))
         if min(self.gamma_W1, self.gamma_psi, self.gamma_delta1, self.delta1_0) < 0:
             raise ParameterError("CurrentLoopGains: adaptation gains, γ₁ and δ₁(0) must be >= 0.")
 
@@ -170,7 +167,7 @@ class ProposedController:
     def fused_step(self):
         """``(law, constants, dynamics, views)`` for the simulator's fused stage, or None (the
         MODEL feedforward, whose İ̂_d is computed in Python; a reference, subtask or task the
-        pack does not hold, see :meth:`TaskSpaceStage.fused_inputs`). With ``M, C, G =
+        pack does not hold, see :meth:`TaskSpaceStage.fused_inputs`). With ``M, C, G, _ =
         dynamics(q, q̇)``, ``law(t, M, C, G, *views, q, q̇, I, z_c, *constants, want_signals,
         command, out, *plant_constants, x, ẋ)`` is :meth:`evaluate` without its Python wrapper
         (U into ``command``, ``[ż_c, signals]`` into ``out``) followed by the plant's rate for
@@ -290,12 +287,7 @@ def proposed_step(t, J6, Jdot6, M, C, G, z, errors, samples, g_given, gdot_given
         rate[k + 8:k + 8 + n] = Id_rate
     if want_signals:  # in the order of ProposedController.signal_layout
         j = k + 8 + (n if feedforward == _FILTER else 0)
-        j = put(out, j, z_task)
-        j = put(out, j, zd)
-        j = put(out, j, e)
-        j = put(out, j, eN)
-        j = put(out, j, r)
-        j = put(out, j, g)
+        j = put_task_signals(out, j, z_task, zd, e, eN, r, g)
         j = put(out, j, I_d)
         j = put(out, j, e1)
         j = put(out, j, force)
