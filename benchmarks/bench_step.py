@@ -8,20 +8,26 @@ circle, a 4-link planar arm; the controllers are continuous, evaluated in each o
 stages, as in the reproduction) and each horizon it prints, measured in fresh subprocesses,
 best of N (a case may also give a controller sample period, ``CASES``):
 
-* wall and CPU time of the run and the real-time factor (simulated seconds per wall second);
-* the per-step cost split, from an instrumented run (the split adds a little overhead of its
-  own), over the calls of the simulator's fused RK4 stage: ``terms``, the controller's known-model
-  terms (Pinocchio: M̂, Ĉ, Ĝ and the kinematics J, J̇ are computed from); ``laws``, the compiled
-  tip Jacobians, controller law and plant rate (one call, eqs. 9–10, 29, 33, 35–38); ``aba``,
-  the plant's acceleration (Pinocchio's ABA, eq. 6);
-  ``log``, logging a sample (with the true M of the Lyapunov function); ``other``, the rest
-  (RK4 sums, divergence checks, the loop);
+* wall and CPU time of the run, the real-time factor (simulated seconds per wall second) and
+  the path the simulator took: ``compiled`` (the whole loop in compiled code, Pinocchio
+  through the native library, :mod:`rled_redundant.compiled_run`) or ``python`` (the step
+  that calls Pinocchio from Python: no native library, or a controller the loop does not know);
 * the floor: the bare Pinocchio calls one step makes (the same calls on the same data,
   timed in a tight loop with no Python logic around them: what RobotModel.dynamics_function
-  and the plant call), and the ratio step (of the uninstrumented run) / floor; ``fl+J``, the
-  floor of a step that would also take the tip's J and J̇ from Pinocchio's frame functions
-  (as the step did before it computed them itself);
-* the peak resident memory (RSS) of the process and the size of the logs it returned.
+  and the plant call, and the true M of the logged Lyapunov function), and the ratio step /
+  floor; ``fl+J``, the floor of a step that would also take the tip's J and J̇ from
+  Pinocchio's frame functions (as the step did before it computed them itself); ``C fl.``,
+  the same calls made from compiled code through the native library (no Python at all: the
+  floor of the compiled loop), and the ratio step / that floor;
+* the peak resident memory (RSS) of the process and the size of the logs it returned;
+* then, for the Python step (``RLED_REDUNDANT_NATIVE=0``), the per-step cost split from an
+  instrumented run (the split adds a little overhead of its own) over the calls of its fused
+  RK4 stage: ``terms``, the controller's known-model terms (Pinocchio: M̂, Ĉ, Ĝ and the
+  kinematics J, J̇ are computed from); ``laws``, the compiled tip Jacobians, controller law
+  and plant rate (one call, eqs. 9–10, 29, 33, 35–38); ``aba``, the plant's acceleration
+  (Pinocchio's ABA, eq. 6); ``log``, logging a sample (with the true M of the Lyapunov
+  function); ``other``, the rest (RK4 sums, divergence checks, the loop). In the compiled
+  loop the same work is the step less its ``C fl.``.
 
 Then the memory with ``log_every``, the `rled-redundant run paper` command after import,
 and the cost of compiling the laws (numba) on the first run after a change of the sources.
@@ -102,10 +108,47 @@ def _floor_per_step(setup, frame_jacobians: bool = False) -> float:
     return best
 
 
+def _native_floor_per_step(setup) -> float:
+    """Seconds per RK4 step spent in the same Pinocchio calls as :func:`_floor_per_step`, made
+    from compiled code through the native library (as the compiled loop makes them): the
+    floor of a step with no Python in it at all."""
+    import numpy as np
+    from numba import njit
+
+    from rled_redundant import native
+    from rled_redundant.compiled_run import dynamics_terms, forward_dynamics, mass_matrix
+
+    known, true = setup.known_model, setup.plant.model
+    (km, kd), (tm, td) = native.addresses(known), native.addresses(true)
+    n = true.n
+    q, v = setup.x0[:n].copy(), setup.x0[n:2 * n].copy()
+    M, C, G, Mp, qdd = np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((n, n)), np.zeros(n)
+
+    @njit
+    def steps(reps, km, kd, tip, gravity, tm, td, q, v, M, C, G, Mp, qdd):
+        for _ in range(reps):
+            for _ in range(4):
+                dynamics_terms(km, kd, tip, gravity, q.ctypes.data, v.ctypes.data, M.ctypes.data, C.ctypes.data,
+                               G.ctypes.data)
+                qdd[:] = 0.0
+                forward_dynamics(tm, td, q.ctypes.data, v.ctypes.data, qdd.ctypes.data, qdd.ctypes.data)
+            mass_matrix(tm, td, q.ctypes.data, Mp.ctypes.data)
+
+    args = (km, kd, known.tip_id, int(known._has_gravity), tm, td, q, v, M, C, G, Mp, qdd)
+    steps(1, *args)
+    reps, best = 5000, float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        steps(reps, *args)
+        best = min(best, (time.perf_counter() - t0) / reps)
+    return best
+
+
 def _measure(name: str, case: str | None, horizon: float, split: bool, log_every: int = 1,
-             control_period: int | None = None) -> dict:
+             control_period: int | None = None, floors: bool = False) -> dict:
     import resource
 
+    from rled_redundant import native, simulator
     from rled_redundant.scenario import build
     from rled_redundant.simulator import simulate
 
@@ -133,15 +176,21 @@ def _measure(name: str, case: str | None, horizon: float, split: bool, log_every
     t0, c0 = time.perf_counter(), time.process_time()
     res = simulate(setup.plant, setup.controller, setup.x0, setup.scenario.simulation, config=setup.config)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    fused = setup.controller.fused_step
+    compiled = control_period is None and fused is not None and simulator._compiled(fused[0])
     out = {"wall": wall, "cpu": cpu, "steps": steps, "status": res.status, "final_time": res.final_time,
+           "path": "compiled" if compiled else "python",
            "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
            "logs_mb": (res.t.nbytes + sum(a.nbytes for a in res.signals.values())) / 2**20}
     if split:
         for key, value in timers.items():
             out[f"{key}_per_step"] = value / steps
         out["other_per_step"] = (wall - sum(timers.values())) / steps
+    if split or floors:
         out["floor_per_step"] = _floor_per_step(setup)
         out["floor_with_frame_jacobians"] = _floor_per_step(setup, frame_jacobians=True)
+    if floors and native.available():
+        out["native_floor_per_step"] = _native_floor_per_step(setup)
     return out
 
 
@@ -152,10 +201,13 @@ def _python(code: str, *args: str, env: dict | None = None) -> str:
     return out.stdout
 
 
-def _in_subprocess(name, case, horizon, split, repeat, log_every=1, control_period=None) -> dict:
+def _in_subprocess(name, case, horizon, split, repeat, log_every=1, control_period=None, floors=False,
+                   native=True) -> dict:
     code = (f"import json, sys; sys.path.insert(0, {str(HERE)!r}); import bench_step; "
-            f"print(json.dumps(bench_step._measure({name!r}, {case!r}, {horizon!r}, {split!r}, {log_every!r}, {control_period!r})))")
-    runs = [json.loads(_python(code).strip().splitlines()[-1]) for _ in range(repeat)]
+            f"print(json.dumps(bench_step._measure({name!r}, {case!r}, {horizon!r}, {split!r}, {log_every!r}, "
+            f"{control_period!r}, {floors!r})))")
+    env = None if native else {**os.environ, "RLED_REDUNDANT_NATIVE": "0"}
+    runs = [json.loads(_python(code, env=env).strip().splitlines()[-1]) for _ in range(repeat)]
     return min(runs, key=lambda r: r["wall"])
 
 
@@ -211,25 +263,38 @@ def main(argv=None) -> int:
     us = 1e6
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} on {os.cpu_count()} cores; "
           f"best of {repeat}")
-    print(f"{'case':31s} {'T [s]':>5s} {'wall [s]':>8s} {'CPU [s]':>7s} {'×RT':>5s} {'step [µs]':>9s} {'terms':>6s} {'aba':>6s} "
-          f"{'laws':>6s} {'log':>5s} {'other':>6s} {'floor':>6s} {'ratio':>5s} {'fl+J':>5s} {'RSS MB':>6s} {'logs MB':>7s}  status")
+    print(f"{'case':31s} {'T [s]':>5s} {'wall [s]':>8s} {'CPU [s]':>7s} {'×RT':>5s} {'step [µs]':>9s} {'path':>8s} "
+          f"{'floor':>6s} {'ratio':>5s} {'fl+J':>5s} {'C fl.':>6s} {'ratio':>5s} {'RSS MB':>6s} {'logs MB':>7s}  status")
+    splits = []
     for label, (name, case, period) in CASES.items():
         if not _available(name):
             print(f"{label:31s} skipped: scenario '{name}' is not shipped in this tree")
             continue
         case_horizons = (main_horizon,) if case == "g2" or period else horizons
         for horizon in case_horizons:
-            r = _in_subprocess(name, case, horizon, False, repeat, 1, period)
+            main_run = horizon == main_horizon and period is None
+            r = _in_subprocess(name, case, horizon, False, repeat, 1, period, floors=main_run)
+            step = r["wall"] / r["steps"]
             line = (f"{label:31s} {horizon:5.0f} {r['wall']:8.2f} {r['cpu']:7.2f} {r['final_time'] / r['wall']:5.1f} "
-                    f"{r['wall'] / r['steps'] * us:9.1f}")
-            if horizon == main_horizon and period is None:  # (a sampled run has no fused stage to split)
-                s = _in_subprocess(name, case, horizon, True, repeat)
-                line += (f" {s['terms_per_step'] * us:6.1f} {s['aba_per_step'] * us:6.1f} {s['laws_per_step'] * us:6.1f} {s['log_per_step'] * us:5.1f} "
-                         f"{s['other_per_step'] * us:6.1f} {s['floor_per_step'] * us:6.1f} "
-                         f"{r['wall'] / r['steps'] / s['floor_per_step']:5.1f} {s['floor_with_frame_jacobians'] * us:5.1f}")
+                    f"{step * us:9.1f} {r['path']:>8s}")
+            if main_run:
+                line += (f" {r['floor_per_step'] * us:6.1f} {step / r['floor_per_step']:5.1f} "
+                         f"{r['floor_with_frame_jacobians'] * us:5.1f}")
+                if "native_floor_per_step" in r:
+                    line += f" {r['native_floor_per_step'] * us:6.1f} {step / r['native_floor_per_step']:5.1f}"
+                else:
+                    line += " " * 13
+                # the step that calls Pinocchio from Python (the fallback), split over its calls
+                splits.append((label, _in_subprocess(name, case, horizon, True, repeat, native=False)))
             else:
-                line += " " * 53
+                line += " " * 31
             print(line + f" {r['rss_mb']:6.0f} {r['logs_mb']:7.1f}  {r['status']}", flush=True)
+    print(f"\nthe Python step (RLED_REDUNDANT_NATIVE=0), T = {main_horizon:g} s, instrumented, per step [µs]:")
+    print(f"{'case':31s} {'step':>6s} {'terms':>6s} {'aba':>6s} {'laws':>6s} {'log':>5s} {'other':>6s} {'floor':>6s} {'ratio':>5s}")
+    for label, p in splits:
+        print(f"{label:31s} {p['wall'] / p['steps'] * us:6.1f} {p['terms_per_step'] * us:6.1f} {p['aba_per_step'] * us:6.1f} "
+              f"{p['laws_per_step'] * us:6.1f} {p['log_per_step'] * us:5.1f} {p['other_per_step'] * us:6.1f} "
+              f"{p['floor_per_step'] * us:6.1f} {p['wall'] / p['steps'] / p['floor_per_step']:5.1f}", flush=True)
     if not args.quick:
         print("\nmemory, paper g1, 40 s:")
         for log_every in (1, 10):

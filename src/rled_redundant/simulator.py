@@ -160,6 +160,9 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
     vmax, imax, emax = float(options.max_joint_velocity), float(options.max_current), float(options.max_task_error)
     state = state_check(s, nx, n, electric, vmax, imax)  # then rk4_combine checks each new state
     status = COMPLETED
+    if fused is not None and _compiled(fused[0]):
+        status = _run_compiled(plant, controller, fused, options, s, stage, buffers, log, state, progress)
+        return _finish(log, status, config, options, started)
     last_progress = -1
     lim = plant.motors.current_limit if electric else None
     for step in range(steps + 1):
@@ -190,6 +193,10 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
             if pct != last_progress:
                 last_progress = pct
                 progress(t / options.horizon)
+    return _finish(log, status, config, options, started)
+
+
+def _finish(log: "_Log", status: str, config: dict | None, options: SimulationOptions, started: float) -> Results:
     results = Results(
         t=log.t[:log.count].copy(), signals=log.signals(),
         config={**(config or {}), "simulation": asdict(options)}, status=status,
@@ -199,6 +206,65 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
         err.results = results
         raise err
     return results
+
+
+def _compiled(fused_law) -> bool:
+    """Whether the fused step ``fused_law`` runs in :mod:`rled_redundant.compiled_run` (the
+    native library is available and the loop knows the law)."""
+    from . import native
+
+    if not native.available():
+        return False
+    from .compiled_run import KINDS
+
+    return fused_law in KINDS
+
+
+def _run_compiled(plant: RLEDPlant, controller, fused, options: SimulationOptions, s, stage, buffers,
+                  log: "_Log", state, progress) -> str:
+    """The loop of :func:`simulate` for a fused step, in compiled code
+    (:func:`rled_redundant.compiled_run.run_steps`), chunk by chunk; the run's status."""
+    from . import native
+    from .compiled_run import DIVERGED, HORIZON, KINDS, LAW_STATUS, run_steps
+
+    law_, constants, _, views = fused
+    kind = KINDS[law_]
+    values, bounds, bound_max = constants[:3]
+    feedforward = constants[3] if len(constants) > 3 else 0
+    (plant_values, plant_bounds), _ = plant.fused_rate
+    known, task_stage = controller.stage.known, controller.stage
+    n, nx, electric = plant.n, plant.nx, plant.electric
+    known_addresses, plant_addresses = native.addresses(known), native.addresses(plant.model)
+    gravity = int(known._has_gravity)
+    M, C, G, Mp = np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((n, n))
+    rates, commands = np.stack(buffers), np.empty((4, n))
+    check, where = np.array([float(state[0]), float(state[1])]), np.zeros(2, dtype=np.int64)
+    lim = plant.motors.current_limit if electric else None
+    current_limit = np.zeros(0) if lim is None else np.asarray(lim, dtype=float) * np.ones(n)
+    inductance = np.asarray(plant.motors.inductance, dtype=float) if electric else np.zeros(0)
+    slices, N, N1, gains = controller.lyapunov_terms
+    log.allocate(controller.signal_layout, (n,))
+    motors = np.zeros(0) if electric else None
+    step = 0
+    while True:
+        try:
+            why, step, log.count = run_steps(
+                kind, step, options.steps, options.dt, options.log_every, s, stage, rates, commands, check, where,
+                motors, n, nx, known_addresses, known.tip_id, gravity, plant_addresses, M, C, G, Mp, *views,
+                values, bounds, bound_max, feedforward, plant_values, plant_bounds, current_limit,
+                float(options.max_joint_velocity), float(options.max_current), float(options.max_task_error),
+                log.t, log.x, log.command, log.rows, log.lyapunov, log.count, inductance, slices, N, N1, gains)
+        except np.linalg.LinAlgError:
+            why, check[0] = LAW_STATUS, SINGULAR
+        if why == LAW_STATUS:
+            q = (s if where[1] == 0 else stage)[:n]
+            task_stage.check(int(check[0]), known.jacobian(q), q)
+        if why == DIVERGED:
+            return f"diverged at t = {step * options.dt:.3f} s: {_reason(int(check[0]), float(check[1]), options)}"
+        if why == HORIZON:
+            return COMPLETED
+        if progress is not None:
+            progress(step * options.dt / options.horizon)
 
 
 class _Log:
@@ -216,6 +282,13 @@ class _Log:
         self.named: dict[str, np.ndarray] = {}  # one array per signal of a plain mapping
         self.layout = None
         self.inductance = plant.motors.inductance if plant.electric else None
+
+    def allocate(self, layout, command_shape: tuple) -> None:
+        """The command and signal-row logs, before the first sample (for compiled code, which
+        writes rows of ``layout``)."""
+        self.command = np.empty((self.capacity, *command_shape))
+        self.layout = layout
+        self.rows = np.empty((self.capacity, layout.size))
 
     def record(self, t: float, s: np.ndarray, out) -> None:
         k, nx, n = self.count, self.plant.nx, self.plant.n
@@ -308,6 +381,21 @@ def rk4_combine(s, k1, k2, k3, k4, dt, nx, n, electric, max_joint_velocity, max_
 def _divergence(state: tuple[int, float], signals, max_task_error: float, options: SimulationOptions) -> str:
     """Why the run must stop, or "": the state check (:func:`state_check`) and ‖e‖."""
     code, value = state
+    if code:
+        return _reason(code, value, options)
+    if signals is not None and "e" in signals:
+        e = np.asarray(signals["e"], dtype=float)
+        enorm = math.sqrt(dot(e, e))
+        if not math.isfinite(enorm) or enorm > max_task_error:
+            return _reason(TASK_ERROR, enorm, options)
+    return ""
+
+
+TASK_ERROR = 5  # a divergence code past state_check's: ‖e‖ above max_task_error (value ‖e‖)
+
+
+def _reason(code: int, value: float, options: SimulationOptions) -> str:
+    """The message of a divergence ``code`` (:func:`state_check`'s, or TASK_ERROR)."""
     if code == 1:
         return "the plant state is no longer finite"
     if code == 2:
@@ -316,12 +404,7 @@ def _divergence(state: tuple[int, float], signals, max_task_error: float, option
         return f"a joint velocity reached {value:.3g} rad/s (limit {options.max_joint_velocity:g})"
     if code == 4:
         return f"a motor current reached {value:.3g} A (limit {options.max_current:g})"
-    if signals is not None and "e" in signals:
-        e = np.asarray(signals["e"], dtype=float)
-        enorm = math.sqrt(dot(e, e))
-        if not math.isfinite(enorm) or enorm > max_task_error:
-            return f"the task error reached {enorm:.3g} m (limit {options.max_task_error:g})"
-    return ""
+    return f"the task error reached {value:.3g} m (limit {options.max_task_error:g})"
 
 
 @law

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from .._numba import Pack, law, part
-from .._products import dot
+from .._products import dot, vm
 from ..adaptation import Modifications
 from ..model import RobotModel, frame_jacobians_lwa
 from ..motors import MotorParameters, static_voltage
@@ -72,17 +72,18 @@ class TorqueLevelController:
 
     def lyapunov(self, signals: dict, M: np.ndarray, inductance, zc: np.ndarray) -> float:
         """½eᵀe + ½rᵀMr + ½‖Ŵ‖²/γ_W + ½‖φ̂‖²/γ_φ + δ/γ (the torque-level part of eq. 39)."""
-        L, g = self.layout, self.stage.gains
-        e, r = signals["e"], signals["r"]
-        value = 0.5 * (e @ e + r @ M @ r)
-        if g.gamma_W > 0:
-            value += 0.5 * float(np.sum(L.view(zc, "W") ** 2)) / g.gamma_W
-        if g.gamma_phi > 0:
-            phi = L.view(zc, "phi")
-            value += 0.5 * float(phi @ phi) / g.gamma_phi
-        if g.gamma_delta > 0:
-            value += L.view(zc, "delta") / g.gamma_delta
-        return float(value)
+        slices, N, _, gains = self.lyapunov_terms
+        return float(torque_level_lyapunov(np.asarray(signals["e"], dtype=float), np.asarray(signals["r"], dtype=float),
+                                           M, zc, N, gains))
+
+    @property
+    def lyapunov_terms(self) -> tuple:
+        """``(slices, N, N1, gains)`` of the Lyapunov function for compiled code: the
+        ``[start, stop)`` of e, r (and e₁: empty here) in a signal row, the nodes of the two
+        networks (N1 = 0) and the adaptation gains ``[γ_W, γ_φ, γ]``."""
+        S, g = self.signal_layout.slices, self.stage.gains
+        slices = np.array([S["e"].start, S["e"].stop, S["r"].start, S["r"].stop, 0, 0], dtype=np.int64)
+        return slices, self.stage.network.nodes, 0, np.array([g.gamma_W, g.gamma_phi, g.gamma_delta], dtype=float)
 
     def to_dict(self) -> dict:
         return {"kind": "baseline", **self.stage.to_dict(),
@@ -146,3 +147,19 @@ def torque_level_closed_loop(t, M, C, G, Jw, dJw, joint_linear, joint_angular, t
                                values, bounds, bound_max, want_signals, command, out)
     plant_rate(t, x, command, plant_values, plant_bounds, x_rate)
     return status
+
+
+@law
+def torque_level_lyapunov(e, r, M, zc, N, gains):
+    """½eᵀe + ½rᵀMr + ½‖Ŵ‖²/γ_W + ½‖φ̂‖²/γ_φ + δ/γ for the controller state
+    ``zc = [Ŵ (N×n), φ̂ (4), δ]`` and ``gains = [γ_W, γ_φ, γ]`` (a zero gain drops its term)."""
+    k = N * r.size
+    W, phi, delta = zc[:k], zc[k:k + 4], zc[k + 4]
+    value = 0.5 * (dot(e, e) + dot(vm(r, M), r))
+    if gains[0] > 0:
+        value += 0.5 * dot(W, W) / gains[0]
+    if gains[1] > 0:
+        value += 0.5 * dot(phi, phi) / gains[1]
+    if gains[2] > 0:
+        value += delta / gains[2]
+    return value

@@ -205,6 +205,15 @@ class ProposedController:
         return lyapunov_function(e, r, e1, M, np.asarray(inductance, dtype=float), zc, self.stage.network.nodes,
                                  self.current_network.nodes, self._lyapunov_gains)
 
+    @property
+    def lyapunov_terms(self) -> tuple:
+        """``(slices, N, N1, gains)`` of :func:`lyapunov_function` for compiled code: the
+        ``[start, stop)`` of e, r, e₁ in a signal row, the nodes of the two networks and
+        ``[γ_W, γ_W1, γ_φ, γ_ψ, γ, γ₁]``."""
+        se, sr, se1 = self._lyapunov_slices
+        slices = np.array([se.start, se.stop, sr.start, sr.stop, se1.start, se1.stop], dtype=np.int64)
+        return slices, self.stage.network.nodes, self.current_network.nodes, self._lyapunov_gains
+
     def to_dict(self) -> dict:
         return {"kind": "proposed", **self.stage.to_dict(), "current_gains": self.current_gains.to_dict(),
                 "current_network": self.current_network.to_dict(), "known_motors": self.motors.to_dict(),
