@@ -186,3 +186,16 @@ def test_the_library_can_be_turned_off():
         """, RLED_REDUNDANT_NATIVE="0")
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "False turned off by RLED_REDUNDANT_NATIVE"
+
+
+def test_objects_the_library_cannot_reach_fall_back_to_the_python_step(monkeypatch):
+    # (a pinocchio whose Model is not the C++ type the library was built against)
+    monkeypatch.setattr(native.library(), "rled_model_address", lambda model: None)
+    native._mismatch.cache_clear()
+    s = paper_scenario("g1").replace(**{"simulation.horizon": 0.05})
+    setup = build(s)
+    with pytest.warns(native.NativeUnavailableWarning, match="not the C\\+\\+ types"):
+        fallback = simulate(setup.plant, setup.controller, setup.x0, s.simulation)
+    monkeypatch.undo()
+    setup = build(s)
+    _assert_same(fallback, simulate(setup.plant, setup.controller, setup.x0, s.simulation))

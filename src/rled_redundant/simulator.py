@@ -9,7 +9,10 @@ a run whose state stops being finite or leaves the given bounds ends with a stat
 why, and keeps every sample it had.
 
 The step works in place on preallocated buffers; the RK4 sums and the divergence checks are
-compiled (:mod:`rled_redundant._numba`). A logged sample stores the state, the command, the
+compiled (:mod:`rled_redundant._numba`). A controller with a fused step runs, when the native
+library is available (:mod:`rled_redundant.native`), in the same loop written in compiled code
+(:mod:`rled_redundant.compiled_run`: the same calls in the same order, results bit for bit the
+same); otherwise, and for every other controller, in the Python loop below. A logged sample stores the state, the command, the
 Lyapunov function and the controller's signals (one row copy when they come as a
 :class:`~rled_redundant.controllers.base.SignalRow`); what follows from the state and the
 command — the motor torque, the applied voltage, the limit hits — is computed from the logs
@@ -161,8 +164,9 @@ def simulate(plant: RLEDPlant, controller, x0: np.ndarray, options: SimulationOp
     state = state_check(s, nx, n, electric, vmax, imax)  # then rk4_combine checks each new state
     status = COMPLETED
     if fused is not None and _compiled(fused[0]):
-        status = _run_compiled(plant, controller, fused, options, s, stage, buffers, log, state, progress)
-        return _finish(log, status, config, options, started)
+        compiled_status = _run_compiled(plant, controller, fused, options, s, stage, buffers, log, state, progress)
+        if compiled_status is not None:
+            return _finish(log, compiled_status, config, options, started)
     last_progress = -1
     lim = plant.motors.current_limit if electric else None
     for step in range(steps + 1):
@@ -221,9 +225,10 @@ def _compiled(fused_law) -> bool:
 
 
 def _run_compiled(plant: RLEDPlant, controller, fused, options: SimulationOptions, s, stage, buffers,
-                  log: "_Log", state, progress) -> str:
+                  log: "_Log", state, progress) -> str | None:
     """The loop of :func:`simulate` for a fused step, in compiled code
-    (:func:`rled_redundant.compiled_run.run_steps`), chunk by chunk; the run's status."""
+    (:func:`rled_redundant.compiled_run.run_steps`), chunk by chunk; the run's status, or None
+    (nothing run) when the library cannot reach this pinocchio's objects."""
     from . import native
     from .compiled_run import DIVERGED, HORIZON, KINDS, LAW_STATUS, run_steps
 
@@ -235,6 +240,8 @@ def _run_compiled(plant: RLEDPlant, controller, fused, options: SimulationOption
     known, task_stage = controller.stage.known, controller.stage
     n, nx, electric = plant.n, plant.nx, plant.electric
     known_addresses, plant_addresses = native.addresses(known), native.addresses(plant.model)
+    if known_addresses is None or plant_addresses is None:
+        return None
     gravity = int(known._has_gravity)
     M, C, G, Mp = np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((n, n))
     rates, commands = np.stack(buffers), np.empty((4, n))

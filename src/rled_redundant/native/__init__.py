@@ -145,11 +145,21 @@ def library() -> ctypes.CDLL:
     return lib
 
 
-def addresses(robot) -> tuple[int, int]:
+def addresses(robot) -> tuple[int, int] | None:
     """The addresses of the C++ Model and Data of a :class:`~rled_redundant.model.RobotModel`
-    (valid while ``robot`` lives)."""
+    (valid while ``robot`` lives), or None, said once, when this pinocchio's objects are not
+    the C++ types the library was built against (then runs use the Python step)."""
     lib = library()
     model, data = lib.rled_model_address(robot.model), lib.rled_data_address(robot.data)
     if not model or not data:
-        raise RuntimeError("this pinocchio's Model/Data are not the C++ types the library was built against")
+        _mismatch()
+        return None
     return int(model), int(data)
+
+
+@functools.lru_cache(maxsize=None)
+def _mismatch() -> None:
+    warnings.warn("rled_redundant: this pinocchio's Model and Data are not the C++ types the compiled step "
+                  "library was built against; simulations use the step that calls Pinocchio from Python "
+                  "(same results, slower). Set RLED_REDUNDANT_NATIVE=0 to silence this.",
+                  NativeUnavailableWarning, stacklevel=4)
