@@ -85,7 +85,11 @@ def run_steps(kind, first, steps, dt, log_every, s, stage, rates, commands, chec
     """Steps ``first`` to at most ``first + CHUNK`` of the run (``steps`` in all) on the joint
     state ``s``, as :func:`~rled_redundant.simulator.simulate`'s loop does them; returns
     ``(why, next step, samples logged)``. ``check`` holds the last state check ``(code,
-    value)`` (and gets the divergence's), ``where`` the step and stage being evaluated."""
+    value)`` (and gets the divergence's), ``where`` the step and stage being evaluated.
+
+    The arguments the laws get have the types the Python loop gives them (signals wanted:
+    ``where[1] == 0``, a run-time flag, not the constant True; G read-only when gravity does no
+    work), so that numba compiles each law once for both loops instead of once per loop."""
     nz = s.size - nx
     electric = motors is not None
     k = logged
@@ -93,7 +97,7 @@ def run_steps(kind, first, steps, dt, log_every, s, stage, rates, commands, chec
     while step < first + CHUNK and step <= steps:
         t = step * dt
         where[0], where[1] = step, 0
-        status = _stage(kind, t, s, rates[0], commands[0], True, motors, n, nx, known, tip, gravity, plant,
+        status = _stage(kind, t, s, rates[0], commands[0], where[1] == 0, motors, n, nx, known, tip, gravity, plant,
                         M, C, G, Jw, dJw, joint_linear, joint_angular, tip_position, in_support, joint_jacobians,
                         values, bounds, bound_max, feedforward, plant_values, plant_bounds)
         if status:
@@ -123,7 +127,7 @@ def run_steps(kind, first, steps, dt, log_every, s, stage, rates, commands, chec
         for i in range(1, 4):
             rk4_stage(s, rates[i - 1], dt if i == 3 else dt / 2, stage)
             where[1] = i
-            status = _stage(kind, t + (dt if i == 3 else dt / 2), stage, rates[i], commands[i], False, motors, n,
+            status = _stage(kind, t + (dt if i == 3 else dt / 2), stage, rates[i], commands[i], where[1] == 0, motors, n,
                             nx, known, tip, gravity, plant, M, C, G, Jw, dJw, joint_linear, joint_angular,
                             tip_position, in_support, joint_jacobians, values, bounds, bound_max, feedforward,
                             plant_values, plant_bounds)

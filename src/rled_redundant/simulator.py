@@ -243,7 +243,8 @@ def _run_compiled(plant: RLEDPlant, controller, fused, options: SimulationOption
     if known_addresses is None or plant_addresses is None:
         return None
     gravity = int(known._has_gravity)
-    M, C, G, Mp = np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((n, n))
+    M, C, Mp = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
+    G = np.empty(n) if gravity else known.dynamics_function()(s[:n], s[n:2 * n])[2]  # (read-only zeros)
     rates, commands = np.stack(buffers), np.empty((4, n))
     check, where = np.array([float(state[0]), float(state[1])]), np.zeros(2, dtype=np.int64)
     lim = plant.motors.current_limit if electric else None

@@ -52,9 +52,10 @@ long rled_interface_version() { return 1; }
 void* rled_model_address(PyObject* model) { return address_of<Model>(model); }
 void* rled_data_address(PyObject* data) { return address_of<Data>(data); }
 
-// RobotModel.dynamics_function: M (crba), G (computeGeneralizedGravity, or 0 when gravity
-// does no work), C (computeCoriolisMatrix, which also fills data.J, data.dJ and data.ov)
-// and the placement of frame `tip` (updateFramePlacement), in that order.
+// RobotModel.dynamics_function: M (crba), G (computeGeneralizedGravity; when gravity does
+// no work, `gravity` = 0, G is not touched: the caller's zeros), C (computeCoriolisMatrix,
+// which also fills data.J, data.dJ and data.ov) and the placement of frame `tip`
+// (updateFramePlacement), in that order.
 void rled_dynamics_terms(void* model_address, void* data_address, long tip, long gravity,
                          const double* q, const double* v, double* M, double* C, double* G) {
   const Model& model = *static_cast<const Model*>(model_address);
@@ -67,8 +68,6 @@ void rled_dynamics_terms(void* model_address, void* data_address, long tip, long
   if (gravity) {
     pinocchio::computeGeneralizedGravity(model, data, qr);
     for (long i = 0; i < n; ++i) G[i] = data.g[i];
-  } else {
-    for (long i = 0; i < n; ++i) G[i] = 0.0;
   }
   pinocchio::computeCoriolisMatrix(model, data, qr, vr);
   for (long i = 0; i < n; ++i)
