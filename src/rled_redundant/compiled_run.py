@@ -29,10 +29,9 @@ from .controllers.baseline import torque_level_closed_loop, torque_level_lyapuno
 from .controllers.proposed import lyapunov_function, proposed_closed_loop
 from .simulator import TASK_ERROR, record_row, rk4_combine, rk4_stage, state_check
 
-__all__ = ["run_steps", "KINDS", "CHUNK", "CHUNK_DONE", "HORIZON", "DIVERGED", "LAW_STATUS"]
+__all__ = ["run_steps", "LAWS", "CHUNK", "CHUNK_DONE", "HORIZON", "DIVERGED", "LAW_STATUS"]
 
-PROPOSED, TORQUE_LEVEL = 0, 1
-KINDS = {proposed_closed_loop: PROPOSED, torque_level_closed_loop: TORQUE_LEVEL}  # fused_step's law → kind
+LAWS = (proposed_closed_loop, torque_level_closed_loop)  # the fused steps' laws the loop runs
 CHUNK = 2000  # steps per call: progress and a stopped run's samples come back this often
 CHUNK_DONE, HORIZON, DIVERGED, LAW_STATUS = 0, 1, 2, 3  # why run_steps returned
 
@@ -46,13 +45,17 @@ forward_dynamics = types.ExternalFunction("rled_forward_dynamics", types.void(
 
 
 @law
-def _stage(kind, t, at, rate, command, want, motors, n, nx, known, tip, gravity, plant, M, C, G,
+def _stage(t, at, rate, command, want, motors, n, nx, known, tip, gravity, plant, M, C, G,
            Jw, dJw, joint_linear, joint_angular, tip_position, in_support, joint_jacobians,
            values, bounds, bound_max, feedforward, plant_values, plant_bounds):
     """One RK4 stage at the joint state ``at``: the known model's M, C, G (and J, J̇ in
     Pinocchio's data), the controller's closed-loop law (``rate`` gets ``[ẋ, ż_c, signals]``
-    with the net torque in q̈'s place), then ABA's q̈; the law's status. ``motors`` is None
-    for a torque-driven plant (no current), an array otherwise (numba prunes the other branch)."""
+    with the net torque in q̈'s place), then ABA's q̈; the law's status.
+
+    ``feedforward`` is the proposed controller's feedforward code, or None for the
+    torque-level baseline; ``motors`` is None for a torque-driven plant (no current), an
+    array otherwise. Numba compiles only the branch these types select, so a run compiles the
+    law of its own controller only."""
     q, v, x, z = at[:n], at[n:2 * n], at[:nx], at[nx:]
     dynamics_terms(known[0], known[1], tip, gravity, q.ctypes.data, v.ctypes.data, M.ctypes.data, C.ctypes.data,
                    G.ctypes.data)
@@ -61,7 +64,7 @@ def _stage(kind, t, at, rate, command, want, motors, n, nx, known, tip, gravity,
         status = torque_level_closed_loop(t, M, C, G, Jw, dJw, joint_linear, joint_angular, tip_position, in_support,
                                           joint_jacobians, q, v, None, z, values, bounds, bound_max, want, command,
                                           out, plant_values, plant_bounds, x, x_rate)
-    elif kind == PROPOSED:
+    elif feedforward is not None:
         status = proposed_closed_loop(t, M, C, G, Jw, dJw, joint_linear, joint_angular, tip_position, in_support,
                                       joint_jacobians, q, v, at[2 * n:nx], z, values, bounds, bound_max, feedforward,
                                       None, want, command, out, plant_values, plant_bounds, x, x_rate)
@@ -75,7 +78,7 @@ def _stage(kind, t, at, rate, command, want, motors, n, nx, known, tip, gravity,
 
 
 @law
-def run_steps(kind, first, steps, dt, log_every, s, stage, rates, commands, check, where, motors, n, nx,
+def run_steps(first, steps, dt, log_every, s, stage, rates, commands, check, where, motors, n, nx,
               known, tip, gravity, plant, M, C, G, Mp,
               Jw, dJw, joint_linear, joint_angular, tip_position, in_support, joint_jacobians,
               values, bounds, bound_max, feedforward, plant_values, plant_bounds,
@@ -97,7 +100,7 @@ def run_steps(kind, first, steps, dt, log_every, s, stage, rates, commands, chec
     while step < first + CHUNK and step <= steps:
         t = step * dt
         where[0], where[1] = step, 0
-        status = _stage(kind, t, s, rates[0], commands[0], where[1] == 0, motors, n, nx, known, tip, gravity, plant,
+        status = _stage(t, s, rates[0], commands[0], where[1] == 0, motors, n, nx, known, tip, gravity, plant,
                         M, C, G, Jw, dJw, joint_linear, joint_angular, tip_position, in_support, joint_jacobians,
                         values, bounds, bound_max, feedforward, plant_values, plant_bounds)
         if status:
@@ -109,7 +112,7 @@ def run_steps(kind, first, steps, dt, log_every, s, stage, rates, commands, chec
             mass_matrix(plant[0], plant[1], s.ctypes.data, Mp.ctypes.data)
             ls = lyapunov_slices
             e, r = signals[ls[0]:ls[1]], signals[ls[2]:ls[3]]
-            if kind == PROPOSED:
+            if feedforward is not None:
                 lyapunov[k] = lyapunov_function(e, r, signals[ls[4]:ls[5]], Mp, inductance, s[nx:], N, N1,
                                                 lyapunov_gains)
             else:
@@ -127,7 +130,7 @@ def run_steps(kind, first, steps, dt, log_every, s, stage, rates, commands, chec
         for i in range(1, 4):
             rk4_stage(s, rates[i - 1], dt if i == 3 else dt / 2, stage)
             where[1] = i
-            status = _stage(kind, t + (dt if i == 3 else dt / 2), stage, rates[i], commands[i], where[1] == 0, motors, n,
+            status = _stage(t + (dt if i == 3 else dt / 2), stage, rates[i], commands[i], where[1] == 0, motors, n,
                             nx, known, tip, gravity, plant, M, C, G, Jw, dJw, joint_linear, joint_angular,
                             tip_position, in_support, joint_jacobians, values, bounds, bound_max, feedforward,
                             plant_values, plant_bounds)

@@ -219,9 +219,9 @@ def _compiled(fused_law) -> bool:
 
     if not native.available():
         return False
-    from .compiled_run import KINDS
+    from .compiled_run import LAWS
 
-    return fused_law in KINDS
+    return fused_law in LAWS
 
 
 def _run_compiled(plant: RLEDPlant, controller, fused, options: SimulationOptions, s, stage, buffers,
@@ -230,12 +230,12 @@ def _run_compiled(plant: RLEDPlant, controller, fused, options: SimulationOption
     (:func:`rled_redundant.compiled_run.run_steps`), chunk by chunk; the run's status, or None
     (nothing run) when the library cannot reach this pinocchio's objects."""
     from . import native
-    from .compiled_run import DIVERGED, HORIZON, KINDS, LAW_STATUS, run_steps
+    from .compiled_run import DIVERGED, HORIZON, LAW_STATUS, run_steps
+    from .controllers.proposed import proposed_closed_loop
 
     law_, constants, _, views = fused
-    kind = KINDS[law_]
     values, bounds, bound_max = constants[:3]
-    feedforward = constants[3] if len(constants) > 3 else 0
+    feedforward = constants[3] if law_ is proposed_closed_loop else None  # None: the torque-level baseline
     (plant_values, plant_bounds), _ = plant.fused_rate
     known, task_stage = controller.stage.known, controller.stage
     n, nx, electric = plant.n, plant.nx, plant.electric
@@ -257,7 +257,7 @@ def _run_compiled(plant: RLEDPlant, controller, fused, options: SimulationOption
     while True:
         try:
             why, step, log.count = run_steps(
-                kind, step, options.steps, options.dt, options.log_every, s, stage, rates, commands, check, where,
+                step, options.steps, options.dt, options.log_every, s, stage, rates, commands, check, where,
                 motors, n, nx, known_addresses, known.tip_id, gravity, plant_addresses, M, C, G, Mp, *views,
                 values, bounds, bound_max, feedforward, plant_values, plant_bounds, current_limit,
                 float(options.max_joint_velocity), float(options.max_current), float(options.max_task_error),
