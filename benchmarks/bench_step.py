@@ -171,7 +171,6 @@ def _measure(name: str, case: str | None, horizon: float, split: bool, log_every
         type(controller).fused_step = property(
             lambda self: (timed(law, "laws"), constants, timed(dynamics, "terms"), views))
         type(plant).fused_rate = property(lambda self: (plant_constants, timed(forward_dynamics, "aba")))
-        import rled_redundant.simulator as simulator
         simulator._Log.record = timed(simulator._Log.record, "log")
     t0, c0 = time.perf_counter(), time.process_time()
     res = simulate(setup.plant, setup.controller, setup.x0, setup.scenario.simulation, config=setup.config)

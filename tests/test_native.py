@@ -22,7 +22,7 @@ from rled_redundant import native
 from rled_redundant import simulator
 from rled_redundant.model import RobotModel
 from rled_redundant.scenario import build, load_scenario, paper_scenario
-from rled_redundant.simulator import SimulationOptions, simulate
+from rled_redundant.simulator import simulate
 
 pytestmark = pytest.mark.skipif(not native.available(), reason=f"no native library: {native.reason()}")
 
