@@ -199,3 +199,24 @@ def test_objects_the_library_cannot_reach_fall_back_to_the_python_step(monkeypat
     monkeypatch.undo()
     setup = build(s)
     _assert_same(fallback, simulate(setup.plant, setup.controller, setup.x0, s.simulation))
+
+
+def test_a_singular_configuration_is_refused_by_both_loops_with_the_same_message(monkeypatch):
+    from rled_redundant.exceptions import SingularConfigurationError
+
+    s = paper_scenario("g1").replace(**{"simulation.horizon": 0.05})
+    setup = build(s)
+    x0 = setup.x0.copy()
+    x0[:3] = 0.0  # the arm stretched out: J Jᵀ of the planar task is singular
+    z0 = setup.controller.initial_state(0.0, *setup.plant.split(setup.x0))  # (from a regular state)
+    calls = []
+    with monkeypatch.context() as m:  # the compiled loop finds it (its first stage returns SINGULAR)
+        m.setattr(simulator, "_run_compiled", lambda *a, run=simulator._run_compiled: calls.append(1) or run(*a))
+        with pytest.raises(SingularConfigurationError) as compiled:
+            simulate(setup.plant, setup.controller, x0, s.simulation, z0=z0)
+    assert calls and any(entry.name == "_run_compiled" for entry in compiled.traceback)
+    with monkeypatch.context() as m:
+        _python_loop(m)
+        with pytest.raises(SingularConfigurationError) as python:
+            simulate(setup.plant, setup.controller, x0, s.simulation, z0=z0)
+    assert str(compiled.value) == str(python.value) and "singular" in str(compiled.value).lower()
