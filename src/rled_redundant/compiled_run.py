@@ -106,12 +106,12 @@ def run_steps(first, steps, dt, log_every, s, stage, rates, commands, check, whe
         if status:
             check[0] = status
             return LAW_STATUS, step, k
+        signals, ls = rates[0][nx + nz:], lyapunov_slices
+        e = signals[ls[0]:ls[1]]
         if step % log_every == 0:
-            signals = rates[0][nx + nz:]
             record_row(k, t, s, commands[0], signals, times, states, logged_commands, rows)
             mass_matrix(plant[0], plant[1], s.ctypes.data, Mp.ctypes.data)
-            ls = lyapunov_slices
-            e, r = signals[ls[0]:ls[1]], signals[ls[2]:ls[3]]
+            r = signals[ls[2]:ls[3]]
             if feedforward is not None:
                 lyapunov[k] = lyapunov_function(e, r, signals[ls[4]:ls[5]], Mp, inductance, s[nx:], N, N1,
                                                 lyapunov_gains)
@@ -120,7 +120,6 @@ def run_steps(first, steps, dt, log_every, s, stage, rates, commands, check, whe
             k += 1
         if check[0] != 0:  # the state check of the last combine (simulator._divergence's order)
             return DIVERGED, step, k
-        e = rates[0][nx + nz + lyapunov_slices[0]:nx + nz + lyapunov_slices[1]]
         norm = math.sqrt(dot(e, e))
         if not math.isfinite(norm) or norm > max_task_error:
             check[0], check[1] = TASK_ERROR, norm

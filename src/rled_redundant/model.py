@@ -323,6 +323,12 @@ class RobotModel:
         return functools.partial(_dynamics_terms, self.model, self.data, self.tip_id, self._crba_symmetric,
                                  self._lower, self._has_gravity, self._no_gravity)
 
+    @property
+    def constant_gravity(self) -> np.ndarray | None:
+        """G(q) when gravity can do no work on this arm (every joint axis parallel to it): the
+        read-only zeros :meth:`dynamics_function` returns for G; None when G depends on q."""
+        return None if self._has_gravity else self._no_gravity
+
     def kinematics_views(self) -> tuple:
         """``(J_w, J̇_w, v_lin, v_ang, p)``: views into Pinocchio's data, updated in place by each
         call of :meth:`dynamics_function`'s function — the world joint Jacobians and their time

@@ -242,9 +242,10 @@ def _run_compiled(plant: RLEDPlant, controller, fused, options: SimulationOption
     known_addresses, plant_addresses = native.addresses(known), native.addresses(plant.model)
     if known_addresses is None or plant_addresses is None:
         return None
-    gravity = int(known._has_gravity)
+    G = known.constant_gravity  # the read-only zeros the Python loop passes, or None: computed
+    gravity = int(G is None)
+    G = np.empty(n) if G is None else G
     M, C, Mp = np.empty((n, n)), np.empty((n, n)), np.empty((n, n))
-    G = np.empty(n) if gravity else known.dynamics_function()(s[:n], s[n:2 * n])[2]  # (read-only zeros)
     rates, commands = np.stack(buffers), np.empty((4, n))
     check, where = np.array([float(state[0]), float(state[1])]), np.zeros(2, dtype=np.int64)
     lim = plant.motors.current_limit if electric else None
@@ -292,8 +293,8 @@ class _Log:
         self.inductance = plant.motors.inductance if plant.electric else None
 
     def allocate(self, layout, command_shape: tuple) -> None:
-        """The command and signal-row logs, before the first sample (for compiled code, which
-        writes rows of ``layout``)."""
+        """The command and signal-row logs (at the first sample; before it for compiled code,
+        which writes rows of ``layout``)."""
         self.command = np.empty((self.capacity, *command_shape))
         self.layout = layout
         self.rows = np.empty((self.capacity, layout.size))
@@ -302,10 +303,10 @@ class _Log:
         k, nx, n = self.count, self.plant.nx, self.plant.n
         signals = out.signals
         if k == 0:
-            self.command = np.empty((self.capacity, *np.shape(out.command)))
             if isinstance(signals, SignalRow):
-                self.layout = signals.layout
-                self.rows = np.empty((self.capacity, signals.values.size))
+                self.allocate(signals.layout, np.shape(out.command))
+            else:
+                self.command = np.empty((self.capacity, *np.shape(out.command)))
         if self.rows is not None:
             record_row(k, t, s, out.command, signals.values, self.t, self.x, self.command, self.rows)
         else:

@@ -45,6 +45,10 @@ class TorqueLevelController:
         if motor_model is not None:
             shapes.update(I_d=(n,), e1=(n,))
         self.signal_layout = StateLayout(**shapes)
+        S, g = self.signal_layout.slices, self.stage.gains
+        self._lyapunov_terms = (
+            np.array([S["e"].start, S["e"].stop, S["r"].start, S["r"].stop, 0, 0], dtype=np.int64),
+            network.nodes, 0, np.array([g.gamma_W, g.gamma_phi, g.gamma_delta], dtype=float))
         none = np.zeros(0)
         mm = motor_model
         self.pack = Pack(*self.stage.parts, none if mm is None else mm.torque_constant,
@@ -72,7 +76,7 @@ class TorqueLevelController:
 
     def lyapunov(self, signals: dict, M: np.ndarray, inductance, zc: np.ndarray) -> float:
         """½eᵀe + ½rᵀMr + ½‖Ŵ‖²/γ_W + ½‖φ̂‖²/γ_φ + δ/γ (the torque-level part of eq. 39)."""
-        slices, N, _, gains = self.lyapunov_terms
+        _, N, _, gains = self._lyapunov_terms
         return float(torque_level_lyapunov(np.asarray(signals["e"], dtype=float), np.asarray(signals["r"], dtype=float),
                                            M, zc, N, gains))
 
@@ -81,9 +85,7 @@ class TorqueLevelController:
         """``(slices, N, N1, gains)`` of the Lyapunov function for compiled code: the
         ``[start, stop)`` of e, r (and e₁: empty here) in a signal row, the nodes of the two
         networks (N1 = 0) and the adaptation gains ``[γ_W, γ_φ, γ]``."""
-        S, g = self.signal_layout.slices, self.stage.gains
-        slices = np.array([S["e"].start, S["e"].stop, S["r"].start, S["r"].stop, 0, 0], dtype=np.int64)
-        return slices, self.stage.network.nodes, 0, np.array([g.gamma_W, g.gamma_phi, g.gamma_delta], dtype=float)
+        return self._lyapunov_terms
 
     def to_dict(self) -> dict:
         return {"kind": "baseline", **self.stage.to_dict(),
