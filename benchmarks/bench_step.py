@@ -80,7 +80,7 @@ def _floor_per_step(setup, frame_jacobians: bool = False) -> float:
     v = setup.x0[n:2 * n].copy()
     tau = np.zeros(n)
     lwa = pin.LOCAL_WORLD_ALIGNED
-    gravity = known._has_gravity
+    gravity = known.constant_gravity is None
 
     def controller_calls():
         pin.crba(km, kd, q)
@@ -98,12 +98,21 @@ def _floor_per_step(setup, frame_jacobians: bool = False) -> float:
             pin.aba(tm, td, q, v, tau)
         pin.crba(tm, td, q)  # logging: the true M for the Lyapunov function
 
-    reps, best = 2000, float("inf")
-    step_calls()
-    for _ in range(5):
-        t0 = time.perf_counter()
+    def steps(reps):
         for _ in range(reps):
             step_calls()
+
+    return _best_per_rep(steps, 2000)
+
+
+def _best_per_rep(run, reps: int) -> float:
+    """Seconds per repetition of ``run(reps)`` (which repeats the same work ``reps`` times),
+    best of 5, after one warm-up repetition."""
+    run(1)
+    best = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        run(reps)
         best = min(best, (time.perf_counter() - t0) / reps)
     return best
 
@@ -134,14 +143,8 @@ def _native_floor_per_step(setup) -> float:
                 forward_dynamics(tm, td, q.ctypes.data, v.ctypes.data, qdd.ctypes.data, qdd.ctypes.data)
             mass_matrix(tm, td, q.ctypes.data, Mp.ctypes.data)
 
-    args = (km, kd, known.tip_id, int(known._has_gravity), tm, td, q, v, M, C, G, Mp, qdd)
-    steps(1, *args)
-    reps, best = 5000, float("inf")
-    for _ in range(5):
-        t0 = time.perf_counter()
-        steps(reps, *args)
-        best = min(best, (time.perf_counter() - t0) / reps)
-    return best
+    args = (km, kd, known.tip_id, int(known.constant_gravity is None), tm, td, q, v, M, C, G, Mp, qdd)
+    return _best_per_rep(lambda reps: steps(reps, *args), 5000)
 
 
 def _measure(name: str, case: str | None, horizon: float, split: bool, log_every: int = 1,

@@ -77,6 +77,19 @@ def _python_loop(monkeypatch):
     monkeypatch.setattr(simulator, "_compiled", lambda law: False)
 
 
+def _both_loops(monkeypatch, s):
+    """The run of scenario ``s`` by the compiled loop, then by the Python loop (each from its
+    own build, so that neither sees the other's state)."""
+    setup = build(s)
+    assert simulator._compiled(setup.controller.fused_step[0])
+    compiled = simulate(setup.plant, setup.controller, setup.x0, s.simulation)
+    with monkeypatch.context() as m:
+        _python_loop(m)
+        setup = build(s)
+        python = simulate(setup.plant, setup.controller, setup.x0, s.simulation)
+    return setup, compiled, python
+
+
 def _assert_same(a, b):
     assert a.status == b.status
     np.testing.assert_array_equal(a.t, b.t)
@@ -93,13 +106,7 @@ def _assert_same(a, b):
 ])
 def test_the_compiled_loop_is_the_python_loop_bit_for_bit(monkeypatch, case, controller, changes):
     s = paper_scenario(case, controller).replace(**{"simulation.horizon": 0.3, **changes})
-    setup = build(s)
-    assert simulator._compiled(setup.controller.fused_step[0])
-    compiled = simulate(setup.plant, setup.controller, setup.x0, s.simulation)
-    with monkeypatch.context() as m:
-        _python_loop(m)
-        setup = build(s)
-        python = simulate(setup.plant, setup.controller, setup.x0, s.simulation)
+    _, compiled, python = _both_loops(monkeypatch, s)
     assert compiled.completed
     _assert_same(compiled, python)
     if "motors.current_limit" in changes:
@@ -109,14 +116,8 @@ def test_the_compiled_loop_is_the_python_loop_bit_for_bit(monkeypatch, case, con
 def test_the_compiled_loop_runs_the_baseline_on_a_torque_driven_arm(monkeypatch):
     s = paper_scenario("g1", "baseline").replace(**{"controller.baseline_plant": "torque",
                                                      "simulation.horizon": 0.3})
-    setup = build(s)
-    assert not setup.plant.electric and simulator._compiled(setup.controller.fused_step[0])
-    compiled = simulate(setup.plant, setup.controller, setup.x0, s.simulation)
-    with monkeypatch.context() as m:
-        _python_loop(m)
-        setup = build(s)
-        python = simulate(setup.plant, setup.controller, setup.x0, s.simulation)
-    assert compiled.completed
+    setup, compiled, python = _both_loops(monkeypatch, s)
+    assert not setup.plant.electric and compiled.completed
     _assert_same(compiled, python)
 
 
@@ -126,12 +127,7 @@ def test_a_run_that_diverges_stops_at_the_same_step_with_the_same_message(monkey
     value = {"max_task_error": 0.06, "max_joint_velocity": 0.1, "max_current": 2.0}[bound]
     s = paper_scenario("g1").replace(**{"simulation.horizon": 1.0, f"simulation.{bound}": value,
                                         "initial.kind": "rest_offset"})
-    setup = build(s)
-    compiled = simulate(setup.plant, setup.controller, setup.x0, s.simulation)
-    with monkeypatch.context() as m:
-        _python_loop(m)
-        setup = build(s)
-        python = simulate(setup.plant, setup.controller, setup.x0, s.simulation)
+    _, compiled, python = _both_loops(monkeypatch, s)
     word = {"max_task_error": "task error", "max_joint_velocity": "joint velocity", "max_current": "motor current"}
     assert not compiled.completed and compiled.status.startswith("diverged at t = ")
     assert word[bound] in compiled.status
