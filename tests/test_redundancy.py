@@ -23,6 +23,7 @@ from rled_redundant.redundancy import (
     paper_case3,
     pseudo_inverse,
     pseudo_inverse_rate,
+    small_symmetric_inverse,
 )
 
 FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
@@ -83,6 +84,18 @@ def test_gram_inverse_matches_numpy(m, rng):
     for _ in range(5):
         J = rng.normal(size=(m, 7))
         np.testing.assert_allclose(gram_inverse(J), np.linalg.inv(J @ J.T), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("m", [2, 3])
+def test_small_symmetric_inverse_matches_lapack(m, rng):
+    """The closed form the gram inverse and the manipulability gradient use for m ≤ 3."""
+    for _ in range(5):
+        J = rng.normal(size=(m, 4))
+        A = J @ J.T
+        inv, det = small_symmetric_inverse(A)
+        np.testing.assert_allclose(inv, np.linalg.inv(A), rtol=1e-12, atol=1e-12)
+        assert det == pytest.approx(np.linalg.det(A), rel=1e-12)
+        np.testing.assert_allclose(inv @ A, np.eye(m), atol=1e-12)
 
 
 def test_singular_planar_arm_raises_a_helpful_error(planar):

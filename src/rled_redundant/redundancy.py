@@ -34,6 +34,7 @@ __all__ = [
     "manipulability",
     "manipulability_gradient",
     "gram_inverse_law",
+    "small_symmetric_inverse",
     "pseudo_inverse_rate_law",
     "MANIPULABILITY_FLOOR",
 ]
@@ -63,20 +64,30 @@ def gram_inverse_law(J: np.ndarray) -> tuple[np.ndarray, bool]:
     solve for m > 3, which raises ``numpy.linalg.LinAlgError`` if J Jᵀ is exactly singular."""
     A = mm(J, J.T)
     m = A.shape[0]
-    if m == 2:
+    if m == 2 or m == 3:
+        inv, det = small_symmetric_inverse(A)
+        if m == 2:
+            scale = 0.5 * (A[0, 0] + A[1, 1])
+            return inv, det > GRAM_TOLERANCE * scale * scale
+        scale = (A[0, 0] + A[1, 1] + A[2, 2]) / 3.0
+        return inv, det > GRAM_TOLERANCE * scale * scale * scale
+    return np.ascontiguousarray(np.linalg.solve(A, np.eye(m))), True
+
+
+@law
+def small_symmetric_inverse(A: np.ndarray) -> tuple[np.ndarray, float]:
+    """``(A⁻¹, det A)`` of a symmetric 2×2 or 3×3 A in closed form (the adjugate over the
+    determinant): a LAPACK call from compiled code costs more than this arithmetic."""
+    if A.shape[0] == 2:
         a, b, d = A[0, 0], A[0, 1], A[1, 1]
         det = a * d - b * b
         inv = np.empty((2, 2))
         inv[0, 0], inv[0, 1], inv[1, 0], inv[1, 1] = d / det, -b / det, -b / det, a / det
-        scale = 0.5 * (a + d)
-        return inv, det > GRAM_TOLERANCE * scale * scale
-    if m == 3:
-        adj = np.empty((3, 3))  # rows: cofactors of a symmetric A
-        adj[0], adj[1], adj[2] = cross3(A[1], A[2]), cross3(A[2], A[0]), cross3(A[0], A[1])
-        det = dot(A[0], adj[0])
-        scale = (A[0, 0] + A[1, 1] + A[2, 2]) / 3.0
-        return adj / det, det > GRAM_TOLERANCE * scale * scale * scale
-    return np.ascontiguousarray(np.linalg.solve(A, np.eye(m))), True
+        return inv, det
+    adj = np.empty((3, 3))  # rows: cofactors of a symmetric A
+    adj[0], adj[1], adj[2] = cross3(A[1], A[2]), cross3(A[2], A[0]), cross3(A[0], A[1])
+    det = dot(A[0], adj[0])
+    return adj / det, det
 
 
 def _singular_message(det: float) -> str:
@@ -173,7 +184,8 @@ MANIPULABILITY_FLOOR = 1e-14
 def manipulability_gradient(J: np.ndarray, H: np.ndarray, Hd: np.ndarray, v: np.ndarray,
                             gain: float) -> tuple[np.ndarray, np.ndarray, float]:
     """``(g, ġ, det(J Jᵀ))`` of eq. 48 (see :class:`ManipulabilityGradient`) from J, H = ∂J/∂q
-    and Ḣ; g and ġ are zeros when det ≤ :data:`MANIPULABILITY_FLOOR`."""
+    and Ḣ; g and ġ are zeros when det ≤ :data:`MANIPULABILITY_FLOOR`. A⁻¹ and det A come in
+    closed form for m ≤ 3 (:func:`small_symmetric_inverse`), from LAPACK beyond."""
     m, n = J.shape
     Jdot = np.zeros((m, n))  # J̇ = Σ_k H_k q̇_k
     for i in range(m):
@@ -181,13 +193,23 @@ def manipulability_gradient(J: np.ndarray, H: np.ndarray, Hd: np.ndarray, v: np.
             for k in range(n):
                 Jdot[i, j] += H[i, j, k] * v[k]
     A = mm(J, J.T)
-    det = np.linalg.det(A)
+    small = m == 2 or m == 3
+    if small:
+        Ainv, det = small_symmetric_inverse(A)
+    else:
+        Ainv, det = A, np.linalg.det(A)  # (Ainv unused)
     if not det > MANIPULABILITY_FLOOR:
         return np.zeros(n), np.zeros(n), det
-    P = np.linalg.solve(A, J)
+    if small:
+        P = mm(Ainv, J)
+    else:
+        P = np.ascontiguousarray(np.linalg.solve(A, J))
     Adot = mm(Jdot, J.T)
     Adot = Adot + Adot.T
-    Pdot = np.linalg.solve(A, Jdot - mm(Adot, P))
+    if small:
+        Pdot = mm(Ainv, Jdot - mm(Adot, P))
+    else:
+        Pdot = np.ascontiguousarray(np.linalg.solve(A, Jdot - mm(Adot, P)))
     det_dot = 2.0 * det * np.sum(P * Jdot)
     PH = np.zeros(n)      # ⟨P, H_k⟩
     PdotH = np.zeros(n)   # ⟨Ṗ, H_k⟩
