@@ -30,10 +30,11 @@ import os
 from pathlib import Path
 
 import numpy as np
-from numba import njit
-from numba.core import caching
+from numba import njit, types
+from numba.core import caching, cgutils
+from numba.extending import intrinsic, register_jitable
 
-__all__ = ["law", "Pack", "part"]
+__all__ = ["law", "Pack", "part", "borrowed", "borrowed_or_none"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -106,3 +107,36 @@ def part(values: np.ndarray, bounds: np.ndarray, i: int) -> np.ndarray:
     """Part ``i`` of a :class:`Pack` (flat; reshape 2-D parts)."""
     return values[bounds[i]:bounds[i + 1]]
 
+
+
+@intrinsic
+def borrowed(typingctx, array):
+    """``array`` (the same data, shape and strides) without a reference count.
+
+    Numba counts the references to every array and to each view of it (a slice, a reshape,
+    a :func:`part`) with an atomic increment and decrement: about 8 ns each, and a step of the
+    compiled loop makes thousands of them on the few long-lived arrays it is given. A borrowed
+    array and its views count nothing. Use it only on arrays that outlive the compiled call —
+    the arguments Python passes in, which it holds until the call returns — and never return
+    one to Python or keep it past the call."""
+    if not isinstance(array, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        source = context.make_array(array)(context, builder, value=args[0])
+        view = context.make_array(array)(context, builder)
+        view.meminfo = cgutils.get_null_value(view.meminfo.type)
+        view.parent = cgutils.get_null_value(view.parent.type)
+        for name in ("nitems", "itemsize", "data", "shape", "strides"):
+            setattr(view, name, getattr(source, name))
+        return view._getvalue()
+
+    return array(array), codegen
+
+
+@register_jitable
+def borrowed_or_none(array):
+    """:func:`borrowed` of an array argument that may be None (compiled code only)."""
+    if array is None:
+        return array
+    return borrowed(array)

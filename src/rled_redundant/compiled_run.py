@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numba import types
 
-from ._numba import law
+from ._numba import borrowed, borrowed_or_none, law
 from ._products import dot
 from .controllers.baseline import torque_level_closed_loop, torque_level_lyapunov
 from .controllers.proposed import lyapunov_function, proposed_closed_loop
@@ -92,7 +92,22 @@ def run_steps(first, steps, dt, log_every, s, stage, rates, commands, check, whe
 
     The arguments the laws get have the types the Python loop gives them (signals wanted:
     ``where[1] == 0``, a run-time flag, not the constant True; G read-only when gravity does no
-    work), so that numba compiles each law once for both loops instead of once per loop."""
+    work), so that numba compiles each law once for both loops instead of once per loop.
+
+    Every array argument is :func:`~rled_redundant._numba.borrowed` (Python holds them for the
+    call): the laws' views of them then cost no reference counting."""
+    s, stage, rates, commands, check, where = (borrowed(s), borrowed(stage), borrowed(rates), borrowed(commands),
+                                               borrowed(check), borrowed(where))
+    motors, joint_jacobians = borrowed_or_none(motors), borrowed_or_none(joint_jacobians)
+    M, C, G, Mp, Jw, dJw = borrowed(M), borrowed(C), borrowed(G), borrowed(Mp), borrowed(Jw), borrowed(dJw)
+    joint_linear, joint_angular = borrowed(joint_linear), borrowed(joint_angular)
+    tip_position, in_support = borrowed(tip_position), borrowed(in_support)
+    values, bounds, plant_values, plant_bounds = borrowed(values), borrowed(bounds), borrowed(plant_values), \
+        borrowed(plant_bounds)
+    current_limit, inductance = borrowed(current_limit), borrowed(inductance)
+    times, states, logged_commands, rows, lyapunov = (borrowed(times), borrowed(states), borrowed(logged_commands),
+                                                      borrowed(rows), borrowed(lyapunov))
+    lyapunov_slices, lyapunov_gains = borrowed(lyapunov_slices), borrowed(lyapunov_gains)
     nz = s.size - nx
     electric = motors is not None
     k = logged
