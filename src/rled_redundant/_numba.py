@@ -20,6 +20,9 @@ Settings, and why:
   product is rounded as written, as NumPy rounds it; matrix products go through
   :mod:`rled_redundant._products`, which rounds them as NumPy's BLAS does. Results agree
   with the NumPy formulation of the laws bit for bit (``tests/test_regression.py``).
+
+:func:`borrowed` hands compiled code an array without numba's reference count, for the
+arrays a compiled loop is given by Python and holds for the whole call (see its docstring).
 """
 
 from __future__ import annotations
