@@ -37,7 +37,7 @@ from numba import njit, types
 from numba.core import caching, cgutils
 from numba.extending import intrinsic, register_jitable
 
-__all__ = ["law", "Pack", "part", "borrowed", "borrowed_or_none"]
+__all__ = ["law", "Pack", "part", "borrowed", "borrowed_or_none", "sources_digest"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -63,8 +63,18 @@ class _PackageStamp:
         return super().from_function(py_func, py_file)
 
     def get_source_stamp(self):
-        files = sorted(_PACKAGE.rglob("*.py"))
-        return _package_stamp(tuple((str(f), (st := os.stat(f)).st_mtime_ns, st.st_size) for f in files))
+        return _package_stamp(_stamps())
+
+
+def _stamps() -> tuple:
+    files = sorted(_PACKAGE.rglob("*.py"))
+    return tuple((str(f), (st := os.stat(f)).st_mtime_ns, st.st_size) for f in files)
+
+
+def sources_digest() -> str:
+    """The digest of every module of the package that defines laws: what their compiled code
+    depends on (the freshness stamp of numba's cache, and the key of :mod:`rled_redundant.ahead`)."""
+    return _package_stamp(_stamps()).hex()
 
 
 def _numba_class(name: str):

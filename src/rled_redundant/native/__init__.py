@@ -29,7 +29,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
-__all__ = ["NativeUnavailableWarning", "available", "library", "addresses", "reason"]
+__all__ = ["NativeUnavailableWarning", "available", "library", "addresses", "reason", "cache_dir"]
 
 INTERFACE_VERSION = 1
 _SOURCE = Path(__file__).with_name("pinocchio_step.cpp")
@@ -56,7 +56,8 @@ def _prefix() -> Path:
                        f"C++ headers (install the 'pin' wheel from PyPI)")
 
 
-def _cache_dir() -> Path:
+def cache_dir() -> Path:
+    """Where the built library is kept (see the module docstring)."""
     root = os.environ.get("RLED_REDUNDANT_CACHE")
     if root:
         return Path(root)
@@ -86,7 +87,7 @@ def _build() -> Path:
     for part in (_SOURCE.read_bytes(), repr(_command(prefix, Path("out"))).encode(), pinocchio.__version__.encode(),
                  sys.version.encode()):
         key.update(part)
-    target = _cache_dir() / f"pinocchio_step-{key.hexdigest()[:16]}.so"
+    target = cache_dir() / f"pinocchio_step-{key.hexdigest()[:16]}.so"
     if target.is_file():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
