@@ -29,8 +29,11 @@ best of N (a case may also give a controller sample period, ``CASES``):
   function); ``other``, the rest (RK4 sums, divergence checks, the loop). In the compiled
   loop the same work is the step less its ``C fl.``.
 
-Then the memory with ``log_every``, the `rled-redundant run paper` command after import,
-and the cost of compiling the laws (numba) on the first run after a change of the sources.
+Then the memory with ``log_every``, the `rled-redundant run paper` command after import
+(with numba's JIT, and with the laws compiled ahead of time by ``rled-redundant compile paper``
+in a temporary folder: :mod:`rled_redundant.ahead`), and the cost of compiling the laws
+(numba) on the first run after a change of the sources. The step measurements use whatever
+module ``rled-redundant compile`` left in the cache (the header says which).
 A case whose scenario is not shipped in this tree is skipped with a message.
 """
 
@@ -219,7 +222,7 @@ def _available(name: str) -> bool:
     return name == "paper" or name in shipped_scenarios()
 
 
-def _cli_run_wall(horizon: float, repeat: int) -> tuple[float, float]:
+def _cli_run_wall(horizon: float, repeat: int, env: dict | None = None) -> tuple[float, float]:
     """Wall time of `rled-redundant run paper` after importing the package, and the import."""
     imp = ("import time; t = time.perf_counter(); import rled_redundant.cli, rled_redundant.scenario; "
            "print(time.perf_counter() - t)")
@@ -229,11 +232,28 @@ def _cli_run_wall(horizon: float, repeat: int) -> tuple[float, float]:
             "print('WALL', time.perf_counter() - t1)")
     walls, imports = [], []
     for _ in range(repeat):
-        imports.append(float(_python(imp)))
+        imports.append(float(_python(imp, env=env)))
         with tempfile.TemporaryDirectory() as tmp:
-            out = _python(code, tmp)
+            out = _python(code, tmp, env=env)
         walls.append(float([line for line in out.splitlines() if line.startswith("WALL")][-1].split()[1]))
     return min(walls), min(imports)
+
+
+def _cli_run_walls(horizon: float, repeat: int) -> dict[str, tuple[float, float]]:
+    """`_cli_run_wall` with numba's JIT (no module compiled ahead) and with a module that
+    `rled-redundant compile paper` builds in a temporary folder (rled_redundant.ahead)."""
+    walls = {"JIT (cache)": _cli_run_wall(horizon, repeat, {**os.environ, "RLED_REDUNDANT_AHEAD": "0"})}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "RLED_REDUNDANT_AHEAD_DIR": tmp}
+        started = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "rled_redundant.cli", "compile", "paper"], capture_output=True,
+                              text=True, env=env)
+        if done.returncode:
+            print(f"`rled-redundant compile paper` failed: {done.stderr.strip().splitlines()[-1:]}")
+            return walls
+        print(f"`rled-redundant compile paper`: {time.perf_counter() - started:.0f} s")
+        walls["compiled ahead"] = _cli_run_wall(horizon, repeat, env)
+    return walls
 
 
 def _compile_cost() -> tuple[float, float]:
@@ -265,6 +285,9 @@ def main(argv=None) -> int:
     us = 1e6
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} on {os.cpu_count()} cores; "
           f"best of {repeat}")
+    installed = _python("import rled_redundant.ahead as a; print(len(a.installed()))").strip()
+    print(f"laws compiled ahead (rled-redundant compile): {installed} entry points" if installed != "0" else
+          "laws compiled ahead: none, numba's JIT (from its cache)")
     print(f"{'case':31s} {'T [s]':>5s} {'wall [s]':>8s} {'CPU [s]':>7s} {'×RT':>5s} {'step [µs]':>9s} {'path':>8s} "
           f"{'floor':>6s} {'ratio':>5s} {'fl+J':>5s} {'C fl.':>6s} {'ratio':>5s} {'RSS MB':>6s} {'logs MB':>7s}  status")
     splits = []
@@ -302,9 +325,10 @@ def main(argv=None) -> int:
         for log_every in (1, 10):
             r = _in_subprocess("paper", "g1", 40.0, False, 1, log_every)
             print(f"  log_every = {log_every:2d}: peak RSS {r['rss_mb']:5.0f} MB, logs {r['logs_mb']:5.1f} MB")
-    wall, t_import = _cli_run_wall(main_horizon, repeat)
-    print(f"\n`rled-redundant run paper --horizon {main_horizon:g} --quiet`: {wall:.2f} s after import "
-          f"(import {t_import:.2f} s); target ≤ 1.0 s for 20 s")
+    print()
+    for label, (wall, t_import) in _cli_run_walls(main_horizon, repeat).items():
+        print(f"`rled-redundant run paper --horizon {main_horizon:g} --quiet`, {label}: {wall:.2f} s after import "
+              f"(import {t_import:.2f} s); target ≤ 1.0 s for 20 s", flush=True)
     if not (args.quick or args.no_compile):
         cold, warm = _compile_cost()
         print(f"compiled laws: a short paper run takes {cold:.1f} s on the first run after a change of the laws "

@@ -14,3 +14,7 @@ from .plant import PAPER_TORQUE_DISTURBANCE, Disturbance, Friction, FrictionKind
 from .urdf import PAPER_3R, PLANAR_4R, PlanarArmSpec, planar_arm_urdf
 
 __version__ = "0.1.0"
+
+from . import ahead as _ahead
+
+_ahead.activate()  # the laws `rled-redundant compile` compiled ahead of time, if any (rled_redundant.ahead)

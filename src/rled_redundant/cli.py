@@ -1,4 +1,4 @@
-"""The ``rled-redundant`` command: reproduce, run, sweep, replay, scenarios."""
+"""The ``rled-redundant`` command: reproduce, run, sweep, replay, compile, scenarios."""
 
 from __future__ import annotations
 
@@ -86,6 +86,20 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_compile(args) -> int:
+    from .ahead import compile_ahead
+    from .scenario import PAPER_CASES, load_scenario, paper_scenario
+
+    if args.scenarios:
+        scenarios = [load_scenario(name) for name in args.scenarios]
+    else:  # what `run` and `reproduce` run: every paper case, both controllers, the baseline on both plants
+        scenarios = [s for case in PAPER_CASES for s in (
+            paper_scenario(case), paper_scenario(case, "baseline"),
+            paper_scenario(case, "baseline").replace(**{"controller.baseline_plant": "torque"}))]
+    compile_ahead(scenarios, log=lambda line: print(f"rled-redundant compile: {line}", file=sys.stderr))
+    return 0
+
+
 def _cmd_scenarios(args) -> int:
     from .scenario import shipped_scenarios
 
@@ -130,6 +144,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="finish the table in --out, skipping the runs it has")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("compile", help="compile the laws scenarios call ahead of time, so that runs start "
+                                       "without numba's compiler (0.8 s less per process)")
+    p.add_argument("scenarios", nargs="*", help="scenario files or shipped names (default: the paper's three cases, "
+                                                "with the proposed controller and the baseline on both plants)")
+    p.set_defaults(func=_cmd_compile)
 
     p = sub.add_parser("scenarios", help="list the shipped scenarios")
     p.set_defaults(func=_cmd_scenarios)
