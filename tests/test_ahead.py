@@ -17,16 +17,17 @@ from rled_redundant.scenario import paper_scenario
 
 needs_native = pytest.mark.skipif(not native.available(), reason="the native step library is not available")
 
-# Runs the paper's g1 for both controllers (the baseline diverges at about 2.5 s: the stop of a run
-# is compiled too) and saves every signal; says whether numba's compiler was set up in the process.
+# Runs the paper's g1 and the same run stopped as diverged when its task error passes 0.1 µm (the
+# stop of a run is compiled too), saves every signal, and says whether numba's compiler was set up
+# in the process.
 _RUNS = r"""
 import json, sys
 import numpy as np
 from rled_redundant import ahead
 from rled_redundant.scenario import paper_scenario, run
 status = {}
-for label, scenario in (("proposed", paper_scenario("g1").replace(**{"simulation.horizon": 0.5})),
-                        ("baseline", paper_scenario("g1", "baseline").replace(**{"simulation.horizon": 3.0}))):
+paper = paper_scenario("g1").replace(**{"simulation.horizon": 0.5})
+for label, scenario in (("completed", paper), ("stopped", paper.replace(**{"simulation.max_task_error": 1e-7}))):
     results = run(scenario)
     np.savez(f"{sys.argv[1]}/{label}.npz", t=results.t,
              **{k: np.asarray(v) for k, v in results.signals.items()})
@@ -51,11 +52,9 @@ def _runs(tmp_path, label, **env):
 @pytest.mark.slow
 def test_ahead_module_runs_bit_for_bit_without_numba_compiler(tmp_path):
     folder = tmp_path / "module"
-    baseline = tmp_path / "baseline.toml"
-    baseline.write_text('extends = "paper"\n[controller]\nkind = "baseline"\n')
     env = {**os.environ, "RLED_REDUNDANT_AHEAD_DIR": str(folder)}
     # a fresh process, as a user runs it (the module only serves the calls Python makes)
-    done = subprocess.run([sys.executable, "-m", "rled_redundant.cli", "compile", "paper", str(baseline)],
+    done = subprocess.run([sys.executable, "-m", "rled_redundant.cli", "compile", "paper"],
                           capture_output=True, text=True, env=env, timeout=1200)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "entry points" in done.stderr
@@ -71,8 +70,8 @@ def test_ahead_module_runs_bit_for_bit_without_numba_compiler(tmp_path):
     assert fast["installed"] == len(entries) and jit["installed"] == 0
     assert not fast["compiler_started"] and jit["compiler_started"]
     assert fast["status"] == jit["status"]
-    assert fast["status"]["proposed"] == "completed" and fast["status"]["baseline"].startswith("diverged")
-    for label in ("proposed", "baseline"):
+    assert fast["status"]["completed"] == "completed" and fast["status"]["stopped"].startswith("diverged")
+    for label in ("completed", "stopped"):
         a, b = np.load(fast_out / f"{label}.npz"), np.load(jit_out / f"{label}.npz")
         assert sorted(a.files) == sorted(b.files) and len(a.files) > 10
         for name in a.files:

@@ -213,7 +213,8 @@ def compile_ahead(scenarios: Iterable, folder: Path | None = None, *, log=None) 
 
     Each scenario runs :data:`WARM_UP_STEPS` steps with the JIT's code (compiling the laws if
     numba's cache does not have them yet, a few minutes once), then numba.pycc compiles the
-    entry points (about 20 s) and the module replaces the old one. ``log`` gets progress lines."""
+    entry points (30 s for one scenario and controller, a minute for the paper's nine runs) and
+    the module replaces the old one. ``log`` gets progress lines."""
     from . import metrics, native
     from .scenario import run
 
