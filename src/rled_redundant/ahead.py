@@ -238,7 +238,9 @@ def compile_ahead(scenarios: Iterable, folder: Path | None = None, *, log=None) 
     with _python_calls() as calls:
         for scenario in scenarios:
             dt = scenario.simulation.dt
-            say(f"running {WARM_UP_STEPS} steps of {scenario.name} ({scenario.controller.kind})")
+            kind = scenario.controller.kind
+            plant = f", {scenario.controller.baseline_plant} plant" if kind == "baseline" else ""
+            say(f"running {WARM_UP_STEPS} steps of {scenario.name} ({kind}{plant})")
             metrics.summary(run(scenario.replace(**{"simulation.horizon": WARM_UP_STEPS * dt})))
     known += [(law.py_func.__module__, law.__name__, args) for law, args in calls]
     entries, exports = {}, []
