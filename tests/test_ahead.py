@@ -138,3 +138,28 @@ def test_exportable_types(t, ok):
 
     value = types.IntegerLiteral(3) if t == "IntegerLiteral" else eval(t, dict(vars(types)))  # noqa: S307
     assert ahead._exportable(value) is ok
+
+
+def test_compile_ahead_refuses_a_folder_it_cannot_write_before_running_anything(tmp_path, monkeypatch):
+    ran = []
+    monkeypatch.setattr("rled_redundant.scenario.run", lambda *a, **k: ran.append(a))
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(RledError, match="Cannot write the ahead-of-time module.*RLED_REDUNDANT_AHEAD_DIR"):
+        ahead.compile_ahead([paper_scenario("g1")], blocker / "ahead")
+    assert ran == []
+
+
+@needs_native
+def test_a_failed_build_is_a_clear_error_and_leaves_no_module(tmp_path, monkeypatch):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # numba.pycc's pending deprecation
+        import numba.pycc
+
+    def fail(self):
+        raise RuntimeError("command 'gcc' failed: No such file or directory")
+
+    monkeypatch.setattr(numba.pycc.CC, "compile", fail)
+    with pytest.raises(RledError, match="could not build the module.*gcc.*C compiler"):
+        ahead.compile_ahead([paper_scenario("g1")], tmp_path)
+    assert list(tmp_path.iterdir()) == []

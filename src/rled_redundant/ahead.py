@@ -229,6 +229,12 @@ def compile_ahead(scenarios: Iterable, folder: Path | None = None, *, log=None) 
     except ImportError as exc:
         raise RledError(f"This numba has no ahead-of-time compiler (numba.pycc: {exc}); runs use the JIT's "
                         f"code. To compile ahead, install a numba that still has numba.pycc (0.68 does).") from None
+    module = module_path(folder)
+    try:  # before the warm-up: a folder that cannot take the module fails at once
+        module.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RledError(f"Cannot write the ahead-of-time module to {module.parent} ({exc}); set "
+                        f"RLED_REDUNDANT_AHEAD_DIR to a writable folder.") from None
     started = time.perf_counter()
     # the entry points: those of the old module, the signatures the laws already have (this
     # process may have run before; some may be calls from compiled code: harmless), and the
@@ -251,8 +257,6 @@ def compile_ahead(scenarios: Iterable, folder: Path | None = None, *, log=None) 
         sig = law.overloads[args].signature
         if all(_exportable(t) for t in (*sig.args, sig.return_type)):
             entries[(mod, law_name, args)] = law
-    module = module_path(folder)
-    module.parent.mkdir(parents=True, exist_ok=True)
     name = module.name.split(".", 1)[0]
     cc = CC(name, source_module=sys.modules[__name__])
     cc.target_cpu = "host"  # the key covers the CPU
@@ -264,9 +268,14 @@ def compile_ahead(scenarios: Iterable, folder: Path | None = None, *, log=None) 
         f"with numba.pycc")
     with tempfile.TemporaryDirectory(dir=module.parent) as tmp:
         cc.output_dir = tmp
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            cc.compile()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                cc.compile()
+        except Exception as exc:  # noqa: BLE001 — numba's compile, then the C compiler and the linker
+            raise RledError(f"numba.pycc could not build the module ({type(exc).__name__}: {exc}); runs use the "
+                            f"JIT's code. It needs a C compiler and Python's headers, as the native library "
+                            f"does.") from exc
         built = Path(tmp) / module.name
         manifest = Path(tmp) / "manifest"
         manifest.write_bytes(pickle.dumps(exports))
