@@ -60,7 +60,7 @@ def test_ahead_module_runs_bit_for_bit_without_numba_compiler(tmp_path):
     assert "entry points" in done.stderr
     path = ahead.module_path(folder)
     assert path.is_file()
-    entries = pickle.loads(path.with_name(path.name.split(".")[0] + ".manifest").read_bytes())
+    entries = pickle.loads(ahead.manifest_path(folder).read_bytes())
     names = {e.name for e in entries}
     assert {"run_steps", "sinusoid_sample", "state_check"} <= names  # the loop, the reference at t = 0, the start
     assert "mv" not in names  # a law only compiled code calls is in the code of its callers
@@ -89,7 +89,7 @@ def test_activate_reports_a_broken_module_and_keeps_the_jit(tmp_path, monkeypatc
     monkeypatch.setattr(ahead, "_installed", [])
     module = ahead.module_path(tmp_path)
     module.write_bytes(b"not a shared library")
-    module.with_name(module.name.split(".")[0] + ".manifest").write_bytes(pickle.dumps([]))
+    ahead.manifest_path(tmp_path).write_bytes(pickle.dumps([]))
     with pytest.warns(ahead.AheadWarning, match="could not be loaded.*rled-redundant compile"):
         assert ahead.activate(tmp_path) == 0
     assert ahead.installed() == ()
@@ -100,7 +100,7 @@ def test_activate_is_off_with_the_environment_variable(tmp_path, monkeypatch):
     monkeypatch.setenv("RLED_REDUNDANT_AHEAD", "0")
     module = ahead.module_path(tmp_path)
     module.write_bytes(b"never read")
-    module.with_name(module.name.split(".")[0] + ".manifest").write_bytes(b"never read")
+    ahead.manifest_path(tmp_path).write_bytes(b"never read")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert ahead.activate(tmp_path) == 0

@@ -45,7 +45,8 @@ from pathlib import Path
 
 from .exceptions import RledError
 
-__all__ = ["AheadWarning", "Entry", "activate", "compile_ahead", "directory", "installed", "module_path"]
+__all__ = ["AheadWarning", "Entry", "activate", "compile_ahead", "directory", "installed", "module_path",
+           "manifest_path"]
 
 FORMAT = 1  # of the manifest; part of the key
 WARM_UP_STEPS = 3  # steps of each scenario compile_ahead runs to see the laws' calls
@@ -98,15 +99,20 @@ def _key() -> str:
     return digest.hexdigest()[:16]
 
 
+def _module_name() -> str:
+    return f"rled_ahead_{_key()}"
+
+
 def module_path(folder: Path | None = None) -> Path:
     """The extension module for the current sources (it may not exist)."""
     import sysconfig
 
-    return Path(folder or directory()) / f"rled_ahead_{_key()}{sysconfig.get_config_var('EXT_SUFFIX')}"
+    return Path(folder or directory()) / f"{_module_name()}{sysconfig.get_config_var('EXT_SUFFIX')}"
 
 
-def _manifest_path(module: Path) -> Path:
-    return module.with_name(module.name.split(".", 1)[0] + ".manifest")
+def manifest_path(folder: Path | None = None) -> Path:
+    """The module's list of entry points (pickled :class:`Entry` objects), next to it."""
+    return Path(folder or directory()) / f"{_module_name()}.manifest"
 
 
 def installed() -> tuple[Entry, ...]:
@@ -115,8 +121,9 @@ def installed() -> tuple[Entry, ...]:
 
 
 def _off() -> bool:
-    return any(os.environ.get(name, "1").strip().lower() in ("0", "no", "off", "false")
-               for name in ("RLED_REDUNDANT_AHEAD", "RLED_REDUNDANT_NATIVE"))
+    from .native import switched_off
+
+    return switched_off("RLED_REDUNDANT_AHEAD") or switched_off("RLED_REDUNDANT_NATIVE")
 
 
 def activate(folder: Path | None = None) -> int:
@@ -127,15 +134,14 @@ def activate(folder: Path | None = None) -> int:
         return len(_installed)
     module = None
     try:
-        module = module_path(folder)
-        manifest = _manifest_path(module)
+        module, manifest = module_path(folder), manifest_path(folder)
         if not manifest.is_file() or not module.is_file():
             return 0
         entries = pickle.loads(manifest.read_bytes())
         from . import native
 
         ctypes.CDLL(str(native.library()._name), mode=ctypes.RTLD_GLOBAL)  # the module's Pinocchio calls
-        spec = importlib.util.spec_from_file_location(module.name.split(".", 1)[0], module)
+        spec = importlib.util.spec_from_file_location(_module_name(), module)
         extension = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(extension)
         targets = []
@@ -257,8 +263,7 @@ def compile_ahead(scenarios: Iterable, folder: Path | None = None, *, log=None) 
         sig = law.overloads[args].signature
         if all(_exportable(t) for t in (*sig.args, sig.return_type)):
             entries[(mod, law_name, args)] = law
-    name = module.name.split(".", 1)[0]
-    cc = CC(name, source_module=sys.modules[__name__])
+    cc = CC(_module_name(), source_module=sys.modules[__name__])
     cc.target_cpu = "host"  # the key covers the CPU
     for i, ((mod, law_name, args), law) in enumerate(entries.items()):
         export = f"e{i}_{law_name}"
@@ -280,6 +285,6 @@ def compile_ahead(scenarios: Iterable, folder: Path | None = None, *, log=None) 
         manifest = Path(tmp) / "manifest"
         manifest.write_bytes(pickle.dumps(exports))
         os.replace(built, module)  # the module first: an old manifest names a subset of its entry points
-        os.replace(manifest, _manifest_path(module))
+        os.replace(manifest, manifest_path(folder))
     say(f"wrote {module} ({len(exports)} entry points) in {time.perf_counter() - started:.0f} s")
     return module

@@ -29,7 +29,7 @@ import tempfile
 import warnings
 from pathlib import Path
 
-__all__ = ["NativeUnavailableWarning", "available", "library", "addresses", "reason", "cache_dir"]
+__all__ = ["NativeUnavailableWarning", "available", "library", "addresses", "reason", "cache_dir", "switched_off"]
 
 INTERFACE_VERSION = 1
 _SOURCE = Path(__file__).with_name("pinocchio_step.cpp")
@@ -103,9 +103,14 @@ def _build() -> Path:
     return target
 
 
+def switched_off(variable: str) -> bool:
+    """Whether the environment variable ``variable`` turns something off (0, no, off, false)."""
+    return os.environ.get(variable, "1").strip().lower() in ("0", "no", "off", "false")
+
+
 @functools.lru_cache(maxsize=None)
 def _load() -> tuple[ctypes.CDLL | None, str]:
-    if os.environ.get("RLED_REDUNDANT_NATIVE", "1").strip().lower() in ("0", "no", "off", "false"):
+    if switched_off("RLED_REDUNDANT_NATIVE"):
         return None, "turned off by RLED_REDUNDANT_NATIVE"
     try:
         path = _build()
