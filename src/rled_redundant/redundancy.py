@@ -181,6 +181,15 @@ MANIPULABILITY_FLOOR = 1e-14
 
 
 @law
+def _gram_solve(A, Ainv, small, B):
+    """A⁻¹ B for :func:`manipulability_gradient`: by the closed-form inverse ``Ainv`` when
+    ``small`` (m ≤ 3), else by LAPACK's solve."""
+    if small:
+        return mm(Ainv, B)
+    return np.ascontiguousarray(np.linalg.solve(A, B))
+
+
+@law
 def manipulability_gradient(J: np.ndarray, H: np.ndarray, Hd: np.ndarray, v: np.ndarray,
                             gain: float) -> tuple[np.ndarray, np.ndarray, float]:
     """``(g, ġ, det(J Jᵀ))`` of eq. 48 (see :class:`ManipulabilityGradient`) from J, H = ∂J/∂q
@@ -200,16 +209,10 @@ def manipulability_gradient(J: np.ndarray, H: np.ndarray, Hd: np.ndarray, v: np.
         Ainv, det = A, np.linalg.det(A)  # (Ainv unused)
     if not det > MANIPULABILITY_FLOOR:
         return np.zeros(n), np.zeros(n), det
-    if small:
-        P = mm(Ainv, J)
-    else:
-        P = np.ascontiguousarray(np.linalg.solve(A, J))
+    P = _gram_solve(A, Ainv, small, J)
     Adot = mm(Jdot, J.T)
     Adot = Adot + Adot.T
-    if small:
-        Pdot = mm(Ainv, Jdot - mm(Adot, P))
-    else:
-        Pdot = np.ascontiguousarray(np.linalg.solve(A, Jdot - mm(Adot, P)))
+    Pdot = _gram_solve(A, Ainv, small, Jdot - mm(Adot, P))
     det_dot = 2.0 * det * np.sum(P * Jdot)
     PH = np.zeros(n)      # ⟨P, H_k⟩
     PdotH = np.zeros(n)   # ⟨Ṗ, H_k⟩
