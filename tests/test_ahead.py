@@ -19,9 +19,11 @@ needs_native = pytest.mark.skipif(not native.available(), reason="the native ste
 
 # Runs the paper's g1 and the same run stopped as diverged when its task error passes 0.1 µm (the
 # stop of a run is compiled too), saves every signal, and says whether numba's compiler was set up
-# in the process.
+# in the process; then how much the resident memory grows over a 3 s run after a first one (the
+# module's reference counts are plain, not atomic: this sees it free its temporaries, about a
+# million of them in 3000 steps, 100 MB or more if they were kept).
 _RUNS = r"""
-import json, sys
+import json, os, sys
 import numpy as np
 from rled_redundant import ahead
 from rled_redundant.scenario import paper_scenario, run
@@ -32,10 +34,17 @@ for label, scenario in (("completed", paper), ("stopped", paper.replace(**{"simu
     np.savez(f"{sys.argv[1]}/{label}.npz", t=results.t,
              **{k: np.asarray(v) for k, v in results.signals.items()})
     status[label] = results.status
+def resident():
+    return int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+longer = paper.replace(**{"simulation.horizon": 3.0, "simulation.log_every": 1000})
+run(longer)
+before = resident()
+run(longer)
+grown = (resident() - before) / 2**20
 # numba imports its array lowering (numba.np.arraymath, and SciPy with it) when it sets up its
 # compiler, which loading a law from its cache does too
 print(json.dumps({"status": status, "installed": len(ahead.installed()),
-                  "compiler_started": "numba.np.arraymath" in sys.modules}))
+                  "compiler_started": "numba.np.arraymath" in sys.modules, "grown_mb": grown}))
 """
 
 
@@ -70,6 +79,7 @@ def test_ahead_module_runs_bit_for_bit_without_numba_compiler(tmp_path):
     assert fast["installed"] == len(entries) and jit["installed"] == 0
     assert not fast["compiler_started"] and jit["compiler_started"]
     assert fast["status"] == jit["status"]
+    assert fast["grown_mb"] < 5 and jit["grown_mb"] < 5, (fast["grown_mb"], jit["grown_mb"])
     assert fast["status"]["completed"] == "completed" and fast["status"]["stopped"].startswith("diverged")
     for label in ("completed", "stopped"):
         a, b = np.load(fast_out / f"{label}.npz"), np.load(jit_out / f"{label}.npz")

@@ -48,7 +48,7 @@ from .exceptions import RledError
 __all__ = ["AheadWarning", "Entry", "activate", "compile_ahead", "directory", "installed", "module_path",
            "manifest_path"]
 
-FORMAT = 1  # of the manifest; part of the key
+FORMAT = 2  # of the manifest and the build (2: plain reference counts); part of the key
 WARM_UP_STEPS = 3  # steps of each scenario compile_ahead runs to see the laws' calls
 
 
@@ -185,6 +185,53 @@ def _package_laws() -> list:
 
 
 @contextlib.contextmanager
+def _plain_reference_counts():
+    """numba's reference counting with plain, not atomic, increments and decrements in the
+    module built while the block runs.
+
+    numba counts the references to every array it allocates (``NRT_incref``/``NRT_decref``,
+    defined in each library it builds from ``nrtdynmod._define_atomic_inc_dec``), with atomic
+    read-modify-writes so that code compiled ``nogil`` may share arrays across threads. None
+    of the package's laws is ``nogil``: every call into the module holds the GIL, so no two
+    of its counts ever change at once, and the atomic instruction (a locked add, 20 to 40
+    cycles) buys nothing. A paper step makes about 3 500 of these calls (uprobes on the
+    module's functions: 1 540 increments, 1 940 decrements for 340 arrays allocated); plain
+    ones take a sixth off the step (benchmarks/bench_step.py). The arithmetic of the laws
+    is untouched (the module is still bit for bit the JIT, tests/test_ahead.py), and so is
+    the JIT's own runtime, which numba built before the block (its ``rtsys``).
+
+    numba has a switch for this (``nrtdynmod._disable_atomicity``), but it returns the count
+    before the change, so that ``NRT_decref`` never sees zero and never frees
+    (tests/test_ahead.py checks that the module does). Without the helper (another numba),
+    the module keeps the atomic counts."""
+    from numba.core.registry import cpu_target
+    from numba.core.runtime import nrt, nrtdynmod
+
+    original = getattr(nrtdynmod, "_define_atomic_inc_dec", None)
+    word = getattr(nrtdynmod, "_word_type", None)
+    if original is None or word is None:
+        yield
+        return
+    from llvmlite import ir
+
+    def define_plain_inc_dec(module, op, ordering):  # the helper's contract: returns the new count
+        function = ir.Function(module, ir.FunctionType(word, [word.as_pointer()]), name=f"nrt_atomic_{op}")
+        builder = ir.IRBuilder(function.append_basic_block())
+        [pointer] = function.args
+        count = getattr(builder, op)(builder.load(pointer), ir.Constant(word, 1))
+        builder.store(count, pointer)
+        builder.ret(count)
+        return function
+
+    nrt.rtsys.initialize(cpu_target.target_context)  # the JIT's runtime, with numba's atomic counts
+    nrtdynmod._define_atomic_inc_dec = define_plain_inc_dec
+    try:
+        yield
+    finally:
+        nrtdynmod._define_atomic_inc_dec = original
+
+
+@contextlib.contextmanager
 def _python_calls():
     """The (law, argument types) Python compiles the package's laws for while the block runs.
 
@@ -274,7 +321,7 @@ def compile_ahead(scenarios: Iterable, folder: Path | None = None, *, log=None) 
     with tempfile.TemporaryDirectory(dir=module.parent) as tmp:
         cc.output_dir = tmp
         try:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), _plain_reference_counts():
                 warnings.simplefilter("ignore")
                 cc.compile()
         except Exception as exc:  # noqa: BLE001 — numba's compile, then the C compiler and the linker
