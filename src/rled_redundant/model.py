@@ -511,11 +511,16 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
     origin (J and its derivatives do not depend on the choice). A prismatic joint's column
     is ``(a, 0)``. ``D[j, k] = ∂(·)_j/∂q_k``; ``ancestor[k, j]``: joint k moves joint j's
     frame; ``in_support[j]``: joint j moves the tip. (Cross products go into preallocated
-    rows: a small array costs more to allocate than to compute.)
+    rows, and the rows of the axes, points and their derivatives into a few stacked arrays:
+    a small array costs more to allocate than to compute.)
     """
     n = v.size
-    a = np.empty((n, 3))
-    o = np.zeros((n, 3))
+    points = np.zeros((6, n, 3))  # a, o, the J_v columns Dp, and their rates ad, od, Dpd
+    a, o, Dp, ad, od, Dpd = points[0], points[1], points[2], points[3], points[4], points[5]
+    partials = np.zeros((4, n, n, 3))  # ∂a_j/∂q_k, ∂o_j/∂q_k and their rates
+    Da, Do, Dad, Dod = partials[0], partials[1], partials[2], partials[3]
+    vectors = np.zeros((5, 3))  # scratch 3-vectors
+    d, pd, rel, reld, h = vectors[0], vectors[1], vectors[2], vectors[3], vectors[4]
     for j in range(n):
         if revolute[j]:
             a[j] = Jw[3:6, j]
@@ -523,11 +528,7 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
         else:
             a[j] = Jw[0:3, j]
     r = p - o  # p − o_j
-    d = np.empty(3)
     # first derivatives of the axes, axis points and tip: ∂a_j/∂q_k = a_k × a_j, ∂x/∂q_k = a_k × (x − o_k)
-    Da = np.zeros((n, n, 3))
-    Do = np.zeros((n, n, 3))
-    Dp = np.zeros((n, 3))  # J_v columns
     for k in range(n):
         if in_support[k]:
             if revolute[k]:
@@ -544,9 +545,6 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
                 else:
                     Do[j, k] = a[k]
     # their time rates along q̇
-    ad = np.zeros((n, 3))
-    od = np.zeros((n, 3))
-    pd = np.zeros(3)
     for k in range(n):
         for x in range(3):
             pd[x] += Dp[k, x] * v[k]
@@ -554,9 +552,6 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
                 ad[j, x] += Da[j, k, x] * v[k]
                 od[j, x] += Do[j, k, x] * v[k]
     rd = pd - od  # d(p − o_j)/dt
-    Dad = np.zeros((n, n, 3))
-    Dod = np.zeros((n, n, 3))
-    Dpd = np.zeros((n, 3))
     for k in range(n):
         if in_support[k]:
             if revolute[k]:
@@ -581,9 +576,6 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
     H = np.zeros((6, n, n))
     Hd = np.zeros((6, n, n))
     J = np.zeros((6, n))
-    rel = np.empty(3)
-    reld = np.empty(3)
-    h = np.empty(3)
     for j in range(n):
         if not in_support[j]:
             continue  # the column of a joint that does not move the tip is zero
@@ -612,7 +604,7 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
                 for x in range(3):
                     H[x, j, k] = Da[j, k, x]
                     Hd[x, j, k] = Dad[j, k, x]
-    return J[:rows].copy(), H[:rows].copy(), Hd[:rows].copy()
+    return J[:rows], H[:rows], Hd[:rows]
 
 
 # the Pinocchio calls of the simulation step, looked up once

@@ -146,8 +146,13 @@ def sinusoidal_disturbance(t: float, frequencies: np.ndarray, sine: np.ndarray, 
     """``d(t) = S sin(ω t) + C cos(ω t)`` of :class:`Disturbance`."""
     if frequencies.size == 0:
         return np.zeros(sine.shape[0])
-    wt = frequencies * t
-    return mv(sine, np.sin(wt)) + mv(cosine, np.cos(wt))
+    waves = np.empty((2, frequencies.size))  # [sin(ω t), cos(ω t)]: one array, not three
+    for k in range(frequencies.size):
+        wt = frequencies[k] * t
+        waves[0, k], waves[1, k] = math.sin(wt), math.cos(wt)
+    d = mv(sine, waves[0])
+    d += mv(cosine, waves[1])
+    return d
 
 
 #: Eq. 47: T_d = [4 cos 2t, sin t + cos 2t, 2 sin t] [N·m].

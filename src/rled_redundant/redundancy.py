@@ -214,9 +214,8 @@ def manipulability_gradient(J: np.ndarray, H: np.ndarray, Hd: np.ndarray, v: np.
     Adot = Adot + Adot.T
     Pdot = _gram_solve(A, Ainv, small, Jdot - mm(Adot, P))
     det_dot = 2.0 * det * np.sum(P * Jdot)
-    PH = np.zeros(n)      # ⟨P, H_k⟩
-    PdotH = np.zeros(n)   # ⟨Ṗ, H_k⟩
-    PHdot = np.zeros(n)   # ⟨P, Ḣ_k⟩
+    products = np.zeros((3, n))  # one array: a small array costs more to allocate than to fill
+    PH, PdotH, PHdot = products[0], products[1], products[2]  # ⟨P, H_k⟩, ⟨Ṗ, H_k⟩, ⟨P, Ḣ_k⟩
     for i in range(m):
         for j in range(n):
             for k in range(n):
