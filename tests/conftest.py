@@ -10,10 +10,19 @@ cos q_2, cos q_3, cos(q_2 + q_3), so that two independent derivations meet Pinoc
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
-import numpy as np
-import pytest
+from blas_kernels import VARIABLE, runs_haswell_kernels
+
+# NumPy's products on OpenBLAS's Haswell kernels, whatever this processor's own (SkylakeX's on
+# AVX-512 machines round otherwise): rled_redundant's compiled products round as those do, and
+# tests/test_products.py compares them (see tests/blas_kernels.py). Before NumPy is imported.
+if VARIABLE not in os.environ and runs_haswell_kernels():
+    os.environ[VARIABLE] = "Haswell"
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 from rled_redundant.urdf import PAPER_3R, PlanarArmSpec
 

@@ -21,6 +21,7 @@ from rled_redundant.model import (
     InertialPerturbation,
     RobotModel,
     TaskKind,
+    damped_least_squares_step,
 )
 from rled_redundant.urdf import PAPER_3R, PLANAR_4R, PlanarArmSpec, planar_arm_urdf
 
@@ -362,6 +363,21 @@ def test_inverse_kinematics(model):
     assert np.allclose(model.task_position(q), target, atol=1e-11)
     with pytest.raises(ParameterError, match="out of reach"):
         model.inverse_kinematics(np.array([5.0, 0.0]), q0, max_iter=20)
+
+
+@pytest.mark.parametrize("J", [
+    np.array([[0.3, -0.2, 0.5], [0.1, 0.4, -0.7]]),
+    np.array([[0.1, 0.0, 0.0], [1.0, 1.0, 0.5]]),  # |A10| > |A00|: the elimination swaps the rows
+    np.array([[0.2, 0.1, -0.3, 0.4, 0.0, 0.1], [0.0, 0.5, 0.1, -0.2, 0.3, 0.0], [1.0, 0.2, 0.0, 0.1, -0.1, 0.6],
+              [0.3, 0.3, 0.3, 0.0, 0.2, -0.4]]),
+])
+def test_damped_least_squares_step_is_the_minimum_norm_step(J):
+    """Jᵀ (J Jᵀ + λI)⁻¹ e, against NumPy's solve of the same formula."""
+    e = np.linspace(-0.3, 0.4, J.shape[0])
+    step = damped_least_squares_step(J, e, 1e-10)
+    expected = J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(J.shape[0]), e)
+    assert np.allclose(step, expected, rtol=1e-12, atol=1e-15)
+    assert np.allclose(J @ step, e, atol=1e-8)  # it reaches e (λ small)
 
 
 def test_joint_limits_come_from_the_urdf(model):

@@ -1,10 +1,18 @@
-"""The compiled matrix products round as NumPy's ``@`` (OpenBLAS) rounds, bit for bit, for
-the shapes and memory orders the laws use — and give NumPy's result where they call BLAS."""
+"""The compiled matrix products round as NumPy's ``@`` (OpenBLAS's Haswell kernels) rounds, bit
+for bit, for the shapes and memory orders the laws use — and give NumPy's result where they call
+BLAS. tests/conftest.py has NumPy run those kernels on any processor that can (tests/blas_kernels.py)."""
 
 import numpy as np
 import pytest
 
+from blas_kernels import VARIABLE, numpy_openblas_core
 from rled_redundant._products import dot, mm, mv, vm
+
+_CORE = numpy_openblas_core()
+pytestmark = pytest.mark.skipif(
+    _CORE != "Haswell",
+    reason=f"NumPy runs OpenBLAS's {_CORE or 'unknown'} kernels, not the Haswell kernels the products reproduce "
+           f"(a processor without AVX2 and FMA, or {VARIABLE} set to another core before the tests)")
 
 
 def _operand(rng, rows, cols, order):

@@ -3,12 +3,14 @@
 NumPy hands every ``@`` to OpenBLAS. Calling BLAS from compiled code gives the same bits but
 costs 0.2–0.3 µs a call for a 3×3 product (argument checks, buffers, dispatch) — more than
 all the other arithmetic of a law — so the laws call these loops instead. They reproduce the
-order of operations of OpenBLAS's kernels for small operands (fused multiply-adds where the
-kernel uses them), so that a law gives the bits its NumPy formulation gave; that matters
+order of operations of OpenBLAS's Haswell kernels (those it runs on AVX2 processors) for small
+operands (fused multiply-adds where the kernel uses them), so that a law gives the bits its NumPy
+formulation gave, on every processor: OpenBLAS picks other kernels on others (SkylakeX's on
+AVX-512 machines), which round differently, but these loops do not change; that matters
 because the voltage of the proposed controller multiplies rounding differences of the
 desired current by L/τ ≈ 4500 (``tests/test_regression.py`` holds results to 1e-12).
 Outside the sizes reproduced here they call BLAS. ``tests/test_products.py`` checks them
-against NumPy, bit for bit, on the machine the tests run on.
+against NumPy on the Haswell kernels, bit for bit.
 
 * :func:`mm` (``A @ B``): DGEMM accumulates each entry over k with fused multiply-adds.
 * :func:`mv` (``A @ x``): DGEMV, for C-ordered A and for the transpose of a C-ordered

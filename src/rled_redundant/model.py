@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import enum
 import functools
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._numba import law
-from ._products import cross_into
+from ._products import cross_into, dot, mm, mv
 from .exceptions import (
     FrameNotFoundError,
     MalformedUrdfError,
@@ -425,23 +426,30 @@ class RobotModel:
         """A joint configuration near ``q0`` whose tip is at ``z_target`` (damped least squares,
         minimum-norm steps so the result stays close to ``q0``); with ``rotation`` (3×3, world)
         the tip also takes that orientation (the 6-D frame Jacobian, the error
-        ``[p* − p, log(R* Rᵀ)]``)."""
+        ``[p* − p, log(R* Rᵀ)]``).
+
+        The steps are compiled arithmetic (:func:`damped_least_squares_step`), not NumPy's
+        BLAS and LAPACK, whose kernels (and rounding) depend on the processor: the start of a
+        run, and so the run, is the same to the bit on every machine."""
         q = np.array(q0, dtype=float)
         target = np.asarray(z_target, dtype=float)
+        R_target = None if rotation is None else np.ascontiguousarray(rotation, dtype=float)
         for _ in range(max_iter):
-            if rotation is None:
+            if R_target is None:
                 err = target - self.task_position(q)
                 J = self.jacobian(q)[: err.size]
             else:
                 tip = self.tip_placement(q)
-                err = np.concatenate([target[:3] - tip.translation, pin.log3(np.asarray(rotation) @ tip.rotation.T)])
+                err = np.concatenate([target[:3] - tip.translation,
+                                      pin.log3(mm(R_target, np.ascontiguousarray(tip.rotation.T)))])
                 J = pin.computeFrameJacobian(self.model, self.data, q, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
-            if np.linalg.norm(err) < tol:
+            residual = math.sqrt(dot(err, err))
+            if residual < tol:
                 return q
-            q = q + J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(err.size), err)
+            q = q + damped_least_squares_step(np.ascontiguousarray(J), err, 1e-10)
         raise ParameterError(
             f"Inverse kinematics did not reach z = {target}{'' if rotation is None else ' with the given orientation'} "
-            f"from q0 = {q0} (residual {np.linalg.norm(err):.3g}): the point may be out of reach."
+            f"from q0 = {q0} (residual {residual:.3g}): the point may be out of reach."
         )
 
     def check_regular(self, q: np.ndarray, *, tolerance: float = SINGULAR_TOLERANCE, hint: str = "") -> None:
@@ -605,6 +613,39 @@ def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, rev
                     H[x, j, k] = Da[j, k, x]
                     Hd[x, j, k] = Dad[j, k, x]
     return J[:rows], H[:rows], Hd[:rows]
+
+
+@law
+def damped_least_squares_step(J, err, damping):
+    """``Jᵀ (J Jᵀ + λ I)⁻¹ e``, the minimum-norm step of :meth:`RobotModel.inverse_kinematics`
+    (λ = ``damping``): J Jᵀ and the products as :mod:`~rled_redundant._products` rounds them,
+    the solve by Gaussian elimination with partial pivoting."""
+    m = err.size
+    A = mm(J, J.T)
+    b = err.copy()
+    for i in range(m):
+        A[i, i] += damping
+    for k in range(m):  # A = L U, b ← L⁻¹ b
+        pivot = k
+        for i in range(k + 1, m):
+            if abs(A[i, k]) > abs(A[pivot, k]):
+                pivot = i
+        if pivot != k:
+            for j in range(m):
+                A[k, j], A[pivot, j] = A[pivot, j], A[k, j]
+            b[k], b[pivot] = b[pivot], b[k]
+        for i in range(k + 1, m):
+            f = A[i, k] / A[k, k]
+            for j in range(k, m):
+                A[i, j] -= f * A[k, j]
+            b[i] -= f * b[k]
+    y = np.empty(m)  # U y = L⁻¹ b
+    for i in range(m - 1, -1, -1):
+        total = b[i]
+        for j in range(i + 1, m):
+            total -= A[i, j] * y[j]
+        y[i] = total / A[i, i]
+    return mv(J.T, y)
 
 
 # the Pinocchio calls of the simulation step, looked up once

@@ -14,6 +14,7 @@ from typing import Protocol, Sequence
 import numpy as np
 
 from ._numba import law
+from ._products import dot
 from .exceptions import ParameterError
 from .rotations import exp_so3
 
@@ -104,6 +105,11 @@ PAPER_REFERENCE = SinusoidReference(
 )
 
 
+def _norm(x: np.ndarray) -> float:
+    """‖x‖ in compiled arithmetic (NumPy's goes through BLAS, whose rounding depends on the processor)."""
+    return math.sqrt(dot(np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(x, dtype=float)))
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class CircleReference:
     """A circle (or ellipse) in any plane of 3-D space.
@@ -133,17 +139,17 @@ class CircleReference:
         if c.size != 3:
             raise ParameterError(f"CircleReference.center must have 3 entries, got {c.size}.")
         nrm = np.asarray(self.normal, dtype=float)
-        if nrm.shape != (3,) or np.linalg.norm(nrm) == 0:
+        if nrm.shape != (3,) or _norm(nrm) == 0:
             raise ParameterError("CircleReference.normal must be a non-zero 3-vector.")
         if not self.radius > 0 or (self.radius2 is not None and not self.radius2 > 0):
             raise ParameterError("CircleReference radii must be positive [m].")
-        nrm = nrm / np.linalg.norm(nrm)
+        nrm = nrm / _norm(nrm)
         guess = np.asarray(self.axis, dtype=float) if self.axis is not None else (
             np.array([1.0, 0.0, 0.0]) if abs(nrm[0]) < 0.9 else np.array([0.0, 1.0, 0.0]))
-        u = guess - (guess @ nrm) * nrm
-        if np.linalg.norm(u) < 1e-9:
+        u = guess - dot(guess, nrm) * nrm
+        if _norm(u) < 1e-9:
             raise ParameterError("CircleReference.axis must not be parallel to the normal.")
-        u /= np.linalg.norm(u)
+        u /= _norm(u)
         w = np.cross(nrm, u)
         object.__setattr__(self, "center", c)
         object.__setattr__(self, "normal", nrm)

@@ -26,6 +26,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from ._products import dot
 from .adaptation import Modifications
 from .controllers import CurrentLoopGains, ProposedController, TaskSpaceGains, TorqueLevelController
 from .controllers.proposed import CurrentFeedforward
@@ -489,7 +490,7 @@ def _initial_state(scenario, plant, controller, known, reference, subtask, alpha
     if kind is StartKind.REST_OFFSET:
         direction = np.asarray(init.direction if init.direction is not None else -np.eye(len(position))[-1],
                                dtype=float)
-        direction = direction / np.linalg.norm(direction)
+        direction = direction / math.sqrt(dot(direction, direction))  # compiled: BLAS rounds by processor
         q0 = model.inverse_kinematics(position + init.offset * direction, q0, rotation=rotation)
     _check_start(model, q0)
     if kind in (StartKind.REST_OFFSET, StartKind.REST_ON_PATH):
