@@ -32,8 +32,10 @@ best of N (a case may also give a controller sample period, ``CASES``):
 Then the memory with ``log_every``, the `rled-redundant run paper` command after import
 (with numba's JIT, and with the laws compiled ahead of time by ``rled-redundant compile paper``
 in a temporary folder: :mod:`rled_redundant.ahead`), and the cost of compiling the laws
-(numba) on the first run after a change of the sources. The step measurements use whatever
-module ``rled-redundant compile`` left in the cache (the header says which).
+(numba) on the first run after a change of the sources. The step measurements run the laws
+compiled ahead for exactly the cases measured (``--ahead build``, the default: one module, built
+first in a temporary folder, about a minute), or whatever module ``rled-redundant compile`` left in
+the cache (``--ahead cache``), or numba's JIT (``--ahead off``); the header says which.
 A case whose scenario is not shipped in this tree is skipped with a message.
 """
 
@@ -244,7 +246,7 @@ def _cli_run_walls(horizon: float, repeat: int) -> dict[str, tuple[float, float]
     `rled-redundant compile paper` builds in a temporary folder (rled_redundant.ahead)."""
     walls = {"JIT (cache)": _cli_run_wall(horizon, repeat, {**os.environ, "RLED_REDUNDANT_AHEAD": "0"})}
     with tempfile.TemporaryDirectory() as tmp:
-        env = {**os.environ, "RLED_REDUNDANT_AHEAD_DIR": tmp}
+        env = {**{k: v for k, v in os.environ.items() if k != "RLED_REDUNDANT_AHEAD"}, "RLED_REDUNDANT_AHEAD_DIR": tmp}
         started = time.perf_counter()
         done = subprocess.run([sys.executable, "-m", "rled_redundant.cli", "compile", "paper"], capture_output=True,
                               text=True, env=env)
@@ -254,6 +256,39 @@ def _cli_run_walls(horizon: float, repeat: int) -> dict[str, tuple[float, float]
         print(f"`rled-redundant compile paper`: {time.perf_counter() - started:.0f} s")
         walls["compiled ahead"] = _cli_run_wall(horizon, repeat, env)
     return walls
+
+
+def _compile_cases() -> None:
+    """Compile the laws the measured cases call ahead of time (in RLED_REDUNDANT_AHEAD_DIR)."""
+    from rled_redundant.ahead import compile_ahead
+
+    scenarios = [_scenario(name, case, 1.0, control_period=period) for name, case, period in CASES.values()
+                 if _available(name) and period is None]
+    compile_ahead(scenarios, log=lambda line: print(f"  {line}", flush=True))
+
+
+def _ahead_module(mode: str, folder: str) -> str:
+    """Set up the laws compiled ahead for the step measurements (``mode``, see ``--ahead``) in
+    this process's environment, which the measuring subprocesses inherit; what it did."""
+    if mode == "off":
+        os.environ["RLED_REDUNDANT_AHEAD"] = "0"
+        return "laws compiled ahead: none (--ahead off), numba's JIT (from its cache)"
+    if mode == "build":
+        started = time.perf_counter()
+        env = {**os.environ, "RLED_REDUNDANT_AHEAD_DIR": folder}
+        code = f"import sys; sys.path.insert(0, {str(HERE)!r}); import bench_step; bench_step._compile_cases()"
+        done = subprocess.run([sys.executable, "-c", code], text=True, env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT)
+        if done.returncode:
+            print(done.stdout[-2000:])
+            return "laws compiled ahead: the build failed (above); numba's JIT for every case"
+        os.environ["RLED_REDUNDANT_AHEAD_DIR"] = folder
+        elapsed = time.perf_counter() - started
+    installed = _python("import rled_redundant.ahead as a; print(len(a.installed()))").strip()
+    if installed == "0":
+        return "laws compiled ahead: none in the cache (run `rled-redundant compile`), numba's JIT"
+    where = f"built for the cases measured in {elapsed:.0f} s" if mode == "build" else "from the cache"
+    return f"laws compiled ahead: {installed} entry points, {where}"
 
 
 def _compile_cost() -> tuple[float, float]:
@@ -278,16 +313,23 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="shorter horizons (2 s), one repetition, for a smoke test")
     parser.add_argument("--repeat", type=int, default=3, help="repetitions of each measurement, best kept (default 3)")
     parser.add_argument("--no-compile", action="store_true", help="skip measuring the compile cost of the laws")
+    parser.add_argument("--ahead", choices=("build", "cache", "off"), default="build",
+                        help="the laws the step measurements run: compiled ahead for the cases measured, in a "
+                             "temporary folder (build, the default), the module in the cache (cache), or numba's "
+                             "JIT (off)")
     args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as folder:
+        return _run(args, folder)
+
+
+def _run(args, folder: str) -> int:
     horizons = (2.0,) if args.quick else (10.0, 20.0, 40.0)
     main_horizon = 2.0 if args.quick else 20.0
     repeat = 1 if args.quick else args.repeat
     us = 1e6
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} on {os.cpu_count()} cores; "
           f"best of {repeat}")
-    installed = _python("import rled_redundant.ahead as a; print(len(a.installed()))").strip()
-    print(f"laws compiled ahead (rled-redundant compile): {installed} entry points" if installed != "0" else
-          "laws compiled ahead: none, numba's JIT (from its cache)")
+    print(_ahead_module(args.ahead, folder), flush=True)
     print(f"{'case':31s} {'T [s]':>5s} {'wall [s]':>8s} {'CPU [s]':>7s} {'×RT':>5s} {'step [µs]':>9s} {'path':>8s} "
           f"{'floor':>6s} {'ratio':>5s} {'fl+J':>5s} {'C fl.':>6s} {'ratio':>5s} {'RSS MB':>6s} {'logs MB':>7s}  status")
     splits = []
