@@ -4,7 +4,7 @@ OpenBLAS picks its kernels for the processor when it loads (Haswell's on AVX2 ma
 SkylakeX's on AVX-512 ones, ...), and they round differently. ``OPENBLAS_CORETYPE``, set before
 NumPy is imported, picks them instead. rled_redundant's compiled products round as the Haswell
 kernels do (``rled_redundant._products``), so tests/test_products.py compares them with NumPy on
-those kernels; the simulation itself never calls BLAS (tests/test_regression.py runs it under
+those kernels; the paper's runs never call BLAS (tests/test_regression.py runs them under
 several kernels and gets the same bits).
 """
 
