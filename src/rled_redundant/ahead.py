@@ -3,14 +3,16 @@
 Loading the compiled laws from numba's cache costs about 0.8 s in every new process, whatever
 the horizon: numba sets up its compiler (its typing and lowering registries, about 0.3 s,
 which import SciPy, 0.16 s) and links each cached library (about 0.3 s for the eight a paper
-run calls). A 20 s paper run simulates in about 1.1 s, so a single ``rled-redundant run``
-spends two fifths of its time there.
+run calls). A 20 s paper run simulates in 0.6 to 1.1 s (by machine), so a single
+``rled-redundant run`` spends about half of its time there.
 
 :func:`compile_ahead` takes that away. It runs a few steps of each scenario given, collects
 the laws Python called and the argument types of each call, and compiles those entry points
 with numba's ahead-of-time compiler (:mod:`numba.pycc`) into one Python extension module:
 the same functions, from the same source, through the same LLVM, with no fast-math, so they
-compute bit for bit what the JIT's code does (``tests/test_ahead.py``). :func:`activate`,
+compute bit for bit what the JIT's code does (``tests/test_ahead.py``); only the reference
+counts of its arrays are plain increments rather than numba's atomic ones, a sixth of a step
+(:func:`_plain_reference_counts`: every call into the module holds the GIL). :func:`activate`,
 called when the package is imported, puts each entry point into its law's dispatcher (what
 numba's ``Dispatcher.add_overload`` does with code it compiled): a call with those argument
 types then runs the extension's code, and numba's compiler is never started. A call with
@@ -196,7 +198,9 @@ def _plain_reference_counts():
     of its counts ever change at once, and the atomic instruction (a locked add, 20 to 40
     cycles) buys nothing. A paper step makes about 3 500 of these calls (uprobes on the
     module's functions: 1 540 increments, 1 940 decrements for 340 arrays allocated); plain
-    ones take a sixth off the step (benchmarks/bench_step.py). The arithmetic of the laws
+    ones take a sixth off the step (benchmarks/bench_step.py). (An array a law returned and
+    that other code, compiled ``nogil`` and running in another thread, holds at the same time
+    as a law runs could lose a count; nothing in the package does that.) The arithmetic of the laws
     is untouched (the module is still bit for bit the JIT, tests/test_ahead.py), and so is
     the JIT's own runtime, which numba built before the block (its ``rtsys``).
 
