@@ -430,7 +430,8 @@ class RobotModel:
 
         The steps are compiled arithmetic (:func:`damped_least_squares_step`), not NumPy's
         BLAS and LAPACK, whose kernels (and rounding) depend on the processor: the start of a
-        run, and so the run, is the same to the bit on every machine."""
+        run is the same to the bit on every machine (and so is the run, but for pose tasks,
+        whose orientation error is NumPy code)."""
         q = np.array(q0, dtype=float)
         target = np.asarray(z_target, dtype=float)
         R_target = None if rotation is None else np.ascontiguousarray(rotation, dtype=float)

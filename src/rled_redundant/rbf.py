@@ -106,7 +106,9 @@ def gaussian_basis(y: np.ndarray, centers: np.ndarray, inv_denominator: np.ndarr
     """``ξ_j(y) = exp(−‖S (y − o) − c_j‖² / (k σ_j²))`` (eqs. 19, 25, 31), with
     ``inv_denominator = 1 / (k σ²)``; shape (N,)."""
     nodes, dim = centers.shape
-    u = input_scale * (y - input_offset)
+    u = np.empty(dim)  # S (y − o), in one array rather than two
+    for i in range(dim):
+        u[i] = input_scale[i] * (y[i] - input_offset[i])
     xi = np.empty(nodes)
     for j in range(nodes):
         square = 0.0
