@@ -1,11 +1,16 @@
 """Results do not change under refactoring or speed work: short runs of the paper scenario
 against runs stored before (tests/data/reference_runs.npz, made by make_reference_runs.py)."""
 
+import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from blas_kernels import VARIABLE, x86_flags
 from make_reference_runs import CASES, HORIZON, SIGNALS  # noqa: E402  (tests/ is on sys.path)
 from rled_redundant.scenario import paper_scenario, run
 
@@ -52,13 +57,6 @@ def test_runs_do_not_depend_on_the_blas_kernels(tmp_path):
     """OpenBLAS's kernels round by processor (SkylakeX's on AVX-512 machines otherwise than
     Haswell's): the start (inverse kinematics) and the run are compiled arithmetic, so the
     paper's runs are the same to the bit under every kernel this processor can run."""
-    import json
-    import os
-    import subprocess
-    import sys
-
-    from blas_kernels import VARIABLE, x86_flags
-
     flags = x86_flags()
     kernels = [core for core, needs in (("Nehalem", {"sse4_2"}), ("Haswell", {"avx2", "fma"}),
                                         ("SkylakeX", {"avx512f", "avx512dq", "avx512bw", "avx512vl"}))

@@ -107,7 +107,7 @@ PAPER_REFERENCE = SinusoidReference(
 
 def _norm(x: np.ndarray) -> float:
     """‖x‖ in compiled arithmetic (NumPy's goes through BLAS, whose rounding depends on the processor)."""
-    return math.sqrt(dot(np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(x, dtype=float)))
+    return math.sqrt(dot(x, x))
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
