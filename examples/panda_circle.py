@@ -2,11 +2,13 @@
 
 A 3-D position task on the 7 arm joints (finger joints locked), gravity on, DC motors sized
 from the URDF's effort and velocity limits, the proposed backstepping controller with a
-known model 10 % light; the circle has a radius of 0.1 m and goes round at 0.25 Hz.
+known model 10 % light; the circle has a radius of 0.1 m and goes round at 0.25 Hz (both
+changed with ``--radius`` and ``--frequency``, through ``Scenario.replace`` with the keys
+of the scenario file).
 Prints L²[e] (eq. 50) after the first second, saves the results (``panda_circle.npz``,
 for ``rled-redundant replay``) and a plot (``panda_circle.png``) in OUT.
 
-    python examples/panda_circle.py --out out/panda_circle [--horizon 8]
+    python examples/panda_circle.py --out out/panda_circle [--horizon 8] [--radius 0.05]
 """
 
 from __future__ import annotations
@@ -48,7 +50,8 @@ def figure(results: Results):
             ax.plot(t, results[name][:, j], lw=0.9, label=f"joint {j + 1}")
         ax.set_xlabel("t [s]"), ax.set_ylabel(f"{name} [{unit}]"), ax.set_title(title)
     axes[1, 0].legend(fontsize=7, ncol=2)
-    fig.suptitle(f"Panda, circle r = 0.1 m at 0.25 Hz — {results.status}")
+    ref = results.config["scenario"]["reference"]
+    fig.suptitle(f"Panda, circle r = {ref['radius']:g} m at {ref['frequency']:g} Hz — {results.status}")
     fig.tight_layout()
     return fig
 
@@ -57,10 +60,17 @@ def main(argv: Sequence[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/panda_circle", help="output folder (default: out/panda_circle)")
     parser.add_argument("--horizon", type=float, default=8.0, help="final time [s] (default: 8)")
+    parser.add_argument("--radius", type=float, default=0.1, help="the circle's radius [m] (default: 0.1)")
+    parser.add_argument("--frequency", type=float, default=0.25, help="turns per second [Hz] (default: 0.25)")
+    parser.add_argument("--engine", default="auto", choices=["auto", "interpreted", "compiled"],
+                        help="the engine's path (default: auto: compiled if ready, else interpreted)")
     args = parser.parse_args(argv)
 
-    scenario = load_scenario("panda_circle").replace(**{"simulation.horizon": args.horizon})
-    results = run(scenario)
+    # the shipped scenario, changed by the keys of its file (dotted: table.key)
+    scenario = load_scenario("panda_circle").replace(**{
+        "simulation.horizon": args.horizon, "reference.radius": args.radius,
+        "reference.frequency": args.frequency, "reference.center": (-args.radius, 0.0, 0.0)})
+    results = run(scenario, engine=args.engine)
     t0 = SETTLE if args.horizon > SETTLE else 0.0
     l2 = metrics.l2_norm(results["e"], results.t, t0=t0)
     out = Path(args.out)

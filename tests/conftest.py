@@ -11,18 +11,18 @@ cos q_2, cos q_3, cos(q_2 + q_3), so that two independent derivations meet Pinoc
 from __future__ import annotations
 
 import os
+import tempfile
 from dataclasses import dataclass
 
-from blas_kernels import VARIABLE, runs_haswell_kernels
+import numpy as np
+import pytest
 
-# NumPy's products on OpenBLAS's Haswell kernels, whatever this processor's own (SkylakeX's on
-# AVX-512 machines round otherwise): rled_redundant's compiled products round as those do, and
-# tests/test_products.py compares them (see tests/blas_kernels.py). Before NumPy is imported.
-if VARIABLE not in os.environ and runs_haswell_kernels():
-    os.environ[VARIABLE] = "Haswell"
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+# Runs in the tests never start a background compile (a test that wants one says so), and
+# never touch the user's cache: each test session has its own (RLED_REDUNDANT_TEST_CACHE keeps
+# one across sessions, e.g. to rerun the compiled-path tests without compiling again).
+os.environ.setdefault("RLED_REDUNDANT_BACKGROUND", "0")
+os.environ["RLED_REDUNDANT_CACHE"] = os.environ.get("RLED_REDUNDANT_TEST_CACHE") or tempfile.mkdtemp(
+    prefix="rled-test-cache-")
 
 from rled_redundant.urdf import PAPER_3R, PlanarArmSpec
 

@@ -16,6 +16,9 @@ from rled_redundant.adaptation import (
     weight_rate,
 )
 from rled_redundant.exceptions import ParameterError
+from rled_redundant.schema import resolve
+
+NO_BOUND = float("nan")  # upper = NaN: no projection from above
 
 
 def test_robust_term_is_rho_squared_s_over_rho_norm_plus_delta(rng):
@@ -56,18 +59,18 @@ def test_regressors():
 
 def test_weight_rate_is_gamma_xi_s_transpose_minus_sigma_gamma_w(rng):
     xi, s, W = rng.uniform(size=5), rng.normal(size=3), rng.normal(size=(5, 3))
-    np.testing.assert_allclose(weight_rate(2.0, xi, s, W), 2.0 * np.outer(xi, s), rtol=1e-15)  # eq. 35
-    np.testing.assert_allclose(weight_rate(2.0, xi, s, W, sigma=0.3), 2.0 * (np.outer(xi, s) - 0.3 * W), rtol=1e-14)
+    np.testing.assert_allclose(weight_rate(2.0, xi, s, W, 0.0), 2.0 * np.outer(xi, s), rtol=1e-15)  # eq. 35
+    np.testing.assert_allclose(weight_rate(2.0, xi, s, W, 0.3), 2.0 * (np.outer(xi, s) - 0.3 * W), rtol=1e-14)
     # the caller's weights are not changed
     W0 = W.copy()
-    weight_rate(2.0, xi, s, W, sigma=0.3)
+    weight_rate(2.0, xi, s, W, 0.3)
     np.testing.assert_array_equal(W, W0)
 
 
 def test_bound_rate_is_eq_37_without_modifications(rng):
     B = bound_regressor(rng.normal(size=3))
     theta = rng.uniform(0.0, 3.0, 4)
-    rate = bound_rate(1.5, B, 0.7, theta, np.zeros(4))
+    rate = bound_rate(1.5, B, 0.7, theta, np.zeros(4), 0.0, NO_BOUND)
     np.testing.assert_allclose(rate, 1.5 * B * 0.7, rtol=1e-15)
     assert np.all(rate >= 0.0)  # the literal law can only grow the bound
 
@@ -75,7 +78,7 @@ def test_bound_rate_is_eq_37_without_modifications(rng):
 def test_bound_rate_sigma_modification_pulls_back_to_the_initial_value(rng):
     B = np.array([1.0, 2.0, 1.0, 1.0])
     theta, theta0 = np.array([5.0, 1.0, 0.5, 2.0]), np.array([1.0, 1.0, 1.0, 1.0])
-    rate = bound_rate(2.0, B, 0.1, theta, theta0, sigma=0.5)
+    rate = bound_rate(2.0, B, 0.1, theta, theta0, 0.5, NO_BOUND)
     np.testing.assert_allclose(rate, 2.0 * (B * 0.1 - 0.5 * (theta - theta0)), rtol=1e-14)
     assert rate[0] < 0 < rate[2]
 
@@ -83,26 +86,26 @@ def test_bound_rate_sigma_modification_pulls_back_to_the_initial_value(rng):
 def test_bound_rate_projection_keeps_the_bound_in_its_box():
     B = np.ones(4)
     theta = np.array([10.0, 10.5, 3.0, 0.0])
-    rate = bound_rate(1.0, B, 1.0, theta, np.zeros(4), upper=10.0)
+    rate = bound_rate(1.0, B, 1.0, theta, np.zeros(4), 0.0, 10.0)
     np.testing.assert_array_equal(rate, [0.0, 0.0, 1.0, 1.0])  # at or over the upper bound: no growth
     # at zero, σ cannot push it negative; above zero it may shrink
-    rate = bound_rate(1.0, B, 0.0, np.array([0.0, 2.0, 0.0, 1.0]), np.array([1.0, 1.0, 0.5, 0.0]), sigma=1.0)
+    rate = bound_rate(1.0, B, 0.0, np.array([0.0, 2.0, 0.0, 1.0]), np.array([1.0, 1.0, 0.5, 0.0]), 1.0, NO_BOUND)
     np.testing.assert_allclose(rate, [1.0, -1.0, 0.5, -1.0])
-    rate = bound_rate(1.0, B, 0.0, np.array([0.0, -0.1, 0.2, 0.0]), np.array([0.0, 0.0, 0.0, 0.0]), sigma=1.0)
+    rate = bound_rate(1.0, B, 0.0, np.array([0.0, -0.1, 0.2, 0.0]), np.array([0.0, 0.0, 0.0, 0.0]), 1.0, NO_BOUND)
     assert np.all(rate[[0, 1]] >= 0.0)
     # a bound that is over its box may still come down
-    assert bound_rate(1.0, B, 0.0, np.full(4, 12.0), np.zeros(4), sigma=1.0, upper=10.0)[0] == -12.0
+    assert bound_rate(1.0, B, 0.0, np.full(4, 12.0), np.zeros(4), 1.0, 10.0)[0] == -12.0
 
 
 def test_delta_rate_decays_to_the_floor():
-    assert delta_rate(2.0, 3.0) == -6.0  # δ̇ = −γ δ
-    assert delta_rate(2.0, 3.0, floor=1.0) == -4.0
-    assert delta_rate(2.0, 0.5, floor=1.0) == 1.0  # below the floor it comes back up
-    assert delta_rate(2.0, 1.0, floor=1.0) == 0.0
+    assert delta_rate(2.0, 3.0, 0.0) == -6.0  # δ̇ = −γ δ
+    assert delta_rate(2.0, 3.0, 1.0) == -4.0
+    assert delta_rate(2.0, 0.5, 1.0) == 1.0  # below the floor it comes back up
+    assert delta_rate(2.0, 1.0, 1.0) == 0.0
     # integrated exactly: δ(t) = δ_min + (δ0 − δ_min) e^{−γt}
     delta, dt = 3.0, 1e-4
     for _ in range(10000):
-        delta += dt * delta_rate(2.0, delta, floor=1.0)
+        delta += dt * delta_rate(2.0, delta, 1.0)
     assert delta == pytest.approx(1.0 + 2.0 * np.exp(-2.0), rel=1e-3)
 
 
@@ -116,3 +119,23 @@ def test_modifications_literal_and_validation():
             Modifications(**bad)
     with pytest.raises(ParameterError, match="bound_max"):
         Modifications(bound_max=0.0)
+
+
+def test_resolved_modifications_are_what_the_laws_read():
+    """The controller's laws read Modifications through resolve: no bound_max is NaN, which
+    bound_rate takes as no upper bound; a bound_max projects."""
+    B, theta = np.ones(4), np.array([20.0, 5.0, 0.0, 1.0])
+    literal = resolve(Modifications(), {})
+    assert np.isnan(literal.bound_max) and literal.sigma_weights == literal.sigma_bounds == 0.0
+    rate = bound_rate(1.0, B, 2.0, theta, np.zeros(4), literal.sigma_bounds, literal.bound_max)
+    np.testing.assert_array_equal(rate, np.full(4, 2.0))  # eq. 37: no projection at all
+    boxed = resolve(Modifications(bound_max=10.0), {})
+    rate = bound_rate(1.0, B, 2.0, theta, np.zeros(4), boxed.sigma_bounds, boxed.bound_max)
+    np.testing.assert_array_equal(rate, [0.0, 2.0, 2.0, 2.0])
+    assert delta_rate(1.5, 3.0, resolve(Modifications(delta_floor=1.0), {}).delta_floor) == -3.0
+
+
+@pytest.mark.parametrize("key", ["sigma_weights", "sigma_bounds", "bound_max", "delta_floor", "delta1_floor"])
+def test_modifications_name_the_key_in_their_errors(key):
+    with pytest.raises(ParameterError, match=f"controller.modifications.{key} = -1.0"):
+        Modifications.from_table({key: -1.0}, "controller.modifications")

@@ -1,5 +1,6 @@
-"""The `rled-redundant` command line: run, scenarios, and errors that end with status 2 and
-a message instead of a traceback. (`reproduce` is in test_reproduction.py.)"""
+"""The `rled-redundant` command line: run (its summary, its results file, overrides, a run
+that diverges), scenarios, and errors that end with status 2 and one line instead of a
+traceback. (`reproduce` is in test_reproduction.py, `sweep` in test_sweep.py.)"""
 
 from __future__ import annotations
 
@@ -10,70 +11,151 @@ import pytest
 from rled_redundant import metrics
 from rled_redundant.cli import main
 from rled_redundant.results import Results
+from rled_redundant.scenario import scenario_descriptions
+
+INTERPRETED = ["--engine", "interpreted"]
 
 
-def test_run_one_paper_case_writes_its_results(tmp_path, capsys):
-    code = main(["run", "--case", "g1", "--controller", "proposed", "--horizon", "0.2", "--out", str(tmp_path),
-                 "--quiet"])
+def test_run_one_paper_case_prints_a_summary_and_writes_its_results(tmp_path, capsys):
+    code = main(["run", "--case", "g1", "--controller", "proposed", "--horizon", "0.05", "--out", str(tmp_path),
+                 "--quiet", *INTERPRETED])
     assert code == 0
-    report = json.loads(capsys.readouterr().out)
+    out = capsys.readouterr().out
     path = tmp_path / "paper-g1-proposed.npz"
-    assert report["results"] == str(path) and path.is_file()
-    assert report["scenario"] == "paper-g1-proposed" and report["status"] == "completed"
     res = Results.load(path)
-    assert res.completed and res.final_time == pytest.approx(0.2)
-    assert res.config["scenario"]["subtask"]["kind"] == "none"
-    assert report["rmse"] == metrics.rmse_per_coordinate(res)
+    assert res.completed and res.final_time == pytest.approx(0.05)
+    assert res.config["scenario"]["subtask"]["kind"] == "none" and res.config["engine"] == "interpreted"
+    lines = out.splitlines()
+    assert lines[0].startswith("paper-g1-proposed: completed at t = 0.050 s (interpreted engine, ")
+    l2 = ", ".join(f"{1e3 * v:.2f}" for v in metrics.l2_per_coordinate(res))
+    assert f"L²[e] per task coordinate (eq. 50): {l2} mm" in out
+    assert f"peak |I| per motor: {', '.join(f'{v:.2f}' for v in res.peaks['I'])} A" in out
+    assert f"peak |U| per motor: {', '.join(f'{v:.1f}' for v in res.peaks['U'])} V" in out
+    assert lines[-1] == f"  results: {path}"
 
 
-def test_run_a_scenario_file_with_overrides(tmp_path, capsys):
+def test_run_json_is_the_summary_of_the_saved_results(tmp_path, capsys):
+    assert main(["run", "--case", "g3", "--horizon", "0.03", "--out", str(tmp_path), "--json", "--quiet",
+                 *INTERPRETED]) == 0
+    report = json.loads(capsys.readouterr().out)
+    path = tmp_path / "paper-g3-proposed.npz"
+    assert report.pop("results") == str(path) and report.pop("scenario") == "paper-g3-proposed"
+    assert report == json.loads(json.dumps(metrics.summary(Results.load(path))))
+    assert report["status"] == "completed" and report["engine"] == "interpreted"
+
+
+def test_run_refuses_to_overwrite_a_results_file_without_force(tmp_path, capsys):
+    args = ["run", "--horizon", "0.01", "--out", str(tmp_path), "--quiet", *INTERPRETED]
+    assert main(args) == 0
+    path = tmp_path / "paper-g1-proposed.npz"
+    first = path.read_bytes()
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rled-redundant: error: ") and "exists (an earlier run); pass --force" in err
+    assert path.read_bytes() == first
+    assert main([*args[:-2], "--horizon", "0.02", "--engine", "interpreted", "--force"]) == 0
+    assert Results.load(path).final_time == pytest.approx(0.02)
+
+
+def test_run_a_scenario_file_with_overrides(tmp_path):
     scenario = tmp_path / "mine.toml"
     scenario.write_text("name = 'mine'\n[subtask]\nkind = 'case3_gradient'\n[simulation]\nhorizon = 5.0\n")
     code = main(["run", str(scenario), "--controller", "baseline", "--start", "rest_offset", "--horizon", "0.05",
-                 "--dt", "0.002", "--out", str(tmp_path / "out"), "--quiet"])
+                 "--dt", "0.002", "--out", str(tmp_path / "out"), "--quiet", *INTERPRETED])
     assert code == 0
     res = Results.load(tmp_path / "out" / "mine.npz")
     assert res.final_time == pytest.approx(0.05) and res.t.size == 26
     assert res.config["controller"]["kind"] == "baseline"
     assert res.config["scenario"]["initial"]["kind"] == "rest_offset"
     assert res.config["scenario"]["subtask"]["kind"] == "case3_gradient"
+    assert res.config["simulation"]["dt"] == 0.002
 
 
-@pytest.mark.parametrize(
-    ("text", "match"),
-    [
-        ("[controller]\nK2 = 100.0\n", "controller.K2"),
-        ("[simulation]\nhorizon = \"20 s\"\n", "simulation.horizon"),
-        ("[simulation\n", "is not valid TOML"),
-        ("[robot]\ntask = 'orientation'\n", "[robot.task] = 'orientation'"),  # found when built
-    ],
-)
+def test_the_results_file_is_named_after_the_scenario_inside_out(tmp_path):
+    scenario = tmp_path / "odd.toml"
+    scenario.write_text('extends = "paper"\nname = "../../escape me"\n')
+    out = tmp_path / "deep" / "out"
+    assert main(["run", str(scenario), "--horizon", "0.01", "--out", str(out), "--quiet", *INTERPRETED]) == 0
+    assert [p.name for p in out.iterdir()] == ["escape_me.npz"]
+    assert not list(tmp_path.glob("*.npz")) and not list((tmp_path / "deep").glob("*.npz"))
+
+
+def test_run_a_shipped_arm_by_name(tmp_path, capsys):
+    assert main(["run", "panda_circle", "--horizon", "0.02", "--out", str(tmp_path), "--quiet", *INTERPRETED]) == 0
+    res = Results.load(tmp_path / "panda_circle.npz")
+    assert res.completed and res["q"].shape[1] == 7 and res["e"].shape[1] == 3
+    assert "panda_circle: completed" in capsys.readouterr().out
+
+
+def test_a_run_that_diverges_keeps_its_samples_and_exits_1(tmp_path, capsys):
+    scenario = tmp_path / "tight.toml"
+    scenario.write_text('extends = "paper"\nname = "tight"\n[simulation]\nmax_task_error = 1e-5\nhorizon = 0.2\n')
+    assert main(["run", str(scenario), "--out", str(tmp_path), "--quiet", *INTERPRETED]) == 1
+    captured = capsys.readouterr()
+    res = Results.load(tmp_path / "tight.npz")
+    assert res.status.startswith("diverged at t = ") and "simulation.max_task_error" in res.status
+    assert 0.0 < res.final_time < 0.2
+    assert f"the run {res.status}; the {res.t.size} samples before that are in" in captured.err
+    assert captured.out.startswith(f"tight: {res.status} at t = ")
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("[controller]\nK2 = 100.0\n", "controller.K2"),
+    ("[simulation]\nhorizon = \"20 s\"\n", "simulation.horizon = '20 s'"),
+    ("[simulation\n", "is not valid TOML"),
+    ("[robot]\ntask = 'orientation'\n", "robot.task = 'orientation' is not one of"),
+    ("[controller]\nK1 = [1.0, 2.0]\n", "controller.K1 has shape (2,) but needs (3,)"),  # found when built
+])
 def test_run_a_bad_file_fails_with_a_message(tmp_path, capsys, text, match):
     bad = tmp_path / "bad.toml"
     bad.write_text(text)
-    assert main(["run", str(bad), "--out", str(tmp_path), "--quiet"]) == 2
+    assert main(["run", str(bad), "--out", str(tmp_path), "--quiet", *INTERPRETED]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("rled-redundant: error: ")
+    assert err.startswith("rled-redundant: error: ") and err.count("\n") == 1
     assert match in err
     assert not list(tmp_path.glob("*.npz"))
 
 
 def test_run_a_missing_file_fails_with_a_message(tmp_path, capsys):
-    assert main(["run", str(tmp_path / "nope.toml"), "--quiet"]) == 2
+    assert main(["run", str(tmp_path / "nope.toml"), "--out", str(tmp_path), "--quiet", *INTERPRETED]) == 2
     assert "Scenario file not found" in capsys.readouterr().err
 
 
-def test_replay_of_a_missing_results_file_fails_with_a_message(tmp_path, capsys):
-    pytest.importorskip("meshcat")
+def test_paper_flags_on_another_scenario_are_refused(tmp_path, capsys):
+    assert main(["run", "planar_4r", "--case", "g2", "--out", str(tmp_path), *INTERPRETED]) == 2
+    assert "--case applies to the paper scenario only" in capsys.readouterr().err
+
+
+def test_out_must_be_a_folder(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    assert main(["run", "--out", str(tmp_path / "file"), "--horizon", "0.01", *INTERPRETED]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
+
+
+def test_the_compiled_engine_asked_for_but_not_ready_says_how_to_make_it(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("RLED_REDUNDANT_CACHE", str(tmp_path / "empty cache"))  # nothing compiled there
+    assert main(["run", "--horizon", "0.01", "--out", str(tmp_path), "--quiet", "--engine", "compiled"]) == 2
+    err = capsys.readouterr().err
+    assert "compiled form of this configuration is not ready" in err and "rled-redundant compile" in err
+    assert not list(tmp_path.glob("*.npz"))
+
+
+def test_replay_of_a_missing_or_a_damaged_results_file_fails_with_a_message(tmp_path, capsys):
     assert main(["replay", str(tmp_path / "nope.npz"), "--html", str(tmp_path / "out.html")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("rled-redundant: error: Results file not found") and "nope.npz" in err
+    (tmp_path / "noise.npz").write_bytes(b"\x00\x01 not a zip at all")
+    assert main(["replay", str(tmp_path / "noise.npz"), "--html", str(tmp_path / "out.html")]) == 2
+    assert "is not a results file of rled_redundant" in capsys.readouterr().err
     assert not (tmp_path / "out.html").exists()
 
 
 def test_scenarios_lists_the_shipped_ones(capsys):
     assert main(["scenarios"]) == 0
-    assert "paper" in capsys.readouterr().out.split()
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == list(scenario_descriptions())
+    assert any(line.startswith("paper ") and scenario_descriptions()["paper"] in line for line in lines)
 
 
 def test_argument_errors_exit_with_usage(capsys):
@@ -81,3 +163,6 @@ def test_argument_errors_exit_with_usage(capsys):
         main(["run", "--case", "g4"])
     assert info.value.code == 2
     assert "invalid choice: 'g4'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["sweep", "paper", "--seed", "1"])  # --runs is required
+    assert "--runs" in capsys.readouterr().err

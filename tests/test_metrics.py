@@ -1,4 +1,5 @@
-"""Metrics: eq. 50 against integrals done by hand, Table 2's peaks, the summary."""
+"""Metrics: eq. 50 against integrals done by hand, Table 2's peaks (exact over every step, or
+from the logged samples after a time), the summary of a run."""
 
 from __future__ import annotations
 
@@ -7,8 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from rled_redundant.metrics import l2_norm, peak_abs, rmse_per_coordinate, rmse_subtask, summary
+from rled_redundant.metrics import l2_norm, l2_per_coordinate, l2_subtask, peak, summary
 from rled_redundant.results import Results
+from rled_redundant.scenario import paper_scenario, run
+
+ENGINE = "interpreted"
 
 
 def test_l2_norm_of_a_sine_over_whole_periods_is_its_rms():
@@ -22,8 +26,14 @@ def test_l2_norm_of_a_sine_over_whole_periods_is_its_rms():
 def test_l2_norm_of_a_ramp_and_a_constant():
     t = np.linspace(1.0, 3.0, 4001)
     assert l2_norm(np.full(t.size, -2.5), t) == pytest.approx(2.5, rel=1e-14)
-    # ∫₁³ t² dt / 2 = 13/3
-    assert l2_norm(t, t) == pytest.approx(math.sqrt(13.0 / 3.0), rel=1e-6)
+    assert l2_norm(t, t) == pytest.approx(math.sqrt(13.0 / 3.0), rel=1e-6)  # ∫₁³ t² dt / 2 = 13/3
+
+
+def test_l2_norm_of_uneven_samples_is_the_trapezoidal_rule():
+    t = np.array([0.0, 0.1, 0.5, 2.0])
+    s = np.array([1.0, 2.0, -1.0, 3.0])
+    integral = 0.1 * (1 + 4) / 2 + 0.4 * (4 + 1) / 2 + 1.5 * (1 + 9) / 2
+    assert l2_norm(s, t) == pytest.approx(math.sqrt(integral / 2.0), rel=1e-14)
 
 
 def test_l2_norm_window():
@@ -32,45 +42,92 @@ def test_l2_norm_window():
     assert l2_norm(s, t, t0=6.0) == pytest.approx(1.0, rel=1e-12)
     assert l2_norm(s, t, t0=1.0, tf=4.0) == pytest.approx(10.0, rel=1e-12)
     assert math.isnan(l2_norm(s, t, t0=20.0))  # nothing to integrate
+    assert math.isnan(l2_norm(np.zeros(0), np.zeros(0)))
 
 
-def make_results() -> Results:
+def make_results(**extra) -> Results:
     t = np.linspace(0.0, 2 * math.pi, 6001)
     e = np.stack([0.1 * np.sin(t), 0.02 * np.ones_like(t)], axis=1)
     eN = np.stack([0.3 * np.cos(t), np.zeros_like(t), 0.4 * np.cos(t)], axis=1)
     current = np.stack([5.9 * np.sin(t), -1.8 * np.cos(t), 2.0 * np.sin(3 * t)], axis=1)
     voltage = np.stack([-70.0 * np.sin(t), 60.0 * np.cos(t), 65.0 * np.sin(2 * t)], axis=1)
-    return Results(t=t, signals={"e": e, "e_N": eN, "I": current, "U": voltage}, status="completed")
+    torque = 2.0 * current
+    return Results(t=t, signals={"e": e, "e_N": eN, "I": current, "U": voltage, "tau": torque,
+                                 "rho": 1.0 + np.sin(t)}, status="completed", **extra)
 
 
-def test_per_coordinate_and_subtask_rmse():
+def test_per_coordinate_and_subtask_l2():
     res = make_results()
-    rmse = rmse_per_coordinate(res)
-    assert rmse == pytest.approx([0.1 / math.sqrt(2.0), 0.02], rel=1e-6)
-    assert rmse_per_coordinate(res, t0=math.pi) == pytest.approx([0.1 / math.sqrt(2.0), 0.02], rel=1e-6)
-    assert rmse_subtask(res) == pytest.approx(0.5 / math.sqrt(2.0), rel=1e-6)  # ‖e_N‖ = 0.5 |cos t|
-    assert rmse_per_coordinate(res, signal="e_N")[1] == 0.0
+    assert l2_per_coordinate(res) == pytest.approx([0.1 / math.sqrt(2.0), 0.02], rel=1e-6)
+    assert l2_per_coordinate(res, t0=math.pi) == pytest.approx([0.1 / math.sqrt(2.0), 0.02], rel=1e-6)
+    assert l2_subtask(res) == pytest.approx(0.5 / math.sqrt(2.0), rel=1e-6)  # ‖e_N‖ = 0.5 |cos t|
+    assert l2_per_coordinate(res, signal="e_N")[1] == 0.0
+    assert math.isnan(l2_subtask(Results(t=res.t, signals={"e": res["e"]})))  # no subtask logged
 
 
-def test_peaks_per_joint():
+def test_peaks_per_joint_from_the_samples():
     res = make_results()
-    assert peak_abs(res, "I") == pytest.approx([5.9, 1.8, 2.0], rel=1e-6)
-    assert peak_abs(res, "U") == pytest.approx([70.0, 60.0, 65.0], rel=1e-6)
-    assert peak_abs(res, "no such signal") == []
+    assert peak(res, "I") == pytest.approx([5.9, 1.8, 2.0], rel=1e-6)
+    assert peak(res, "U") == pytest.approx([70.0, 60.0, 65.0], rel=1e-6)
+    assert peak(res, "no such signal") == []
     # from t0 = 7π/4 on: |sin t| ≤ sin(π/4), |cos t| still reaches 1 at 2π, |sin 2t| reaches 1 at 7π/4
-    late = peak_abs(res, "U", t0=1.75 * math.pi)
+    late = peak(res, "U", t0=1.75 * math.pi)
     assert late == pytest.approx([70.0 * math.sin(0.25 * math.pi), 60.0, 65.0], rel=1e-3)
-    assert peak_abs(res, "I", t0=10.0) == []  # nothing after the end
+    assert peak(res, "I", t0=10.0) == []  # nothing after the end
+
+
+def test_the_whole_runs_peak_is_the_exact_one_the_run_kept():
+    """A run keeps the peak of every step, whatever it logs: peak() without t0 reads it."""
+    res = make_results(peaks={"I": np.array([6.5, 1.8, 2.2])})
+    assert peak(res, "I") == [6.5, 1.8, 2.2]                                # over every step
+    assert peak(res, "I", t0=0.0) == pytest.approx([5.9, 1.8, 2.0], rel=1e-6)  # over the samples
+
+
+def test_a_decimated_log_keeps_the_exact_peaks_and_means():
+    base = paper_scenario("g1").replace(**{"simulation.horizon": 0.06})
+    every = run(base, engine=ENGINE)
+    sparse = run(base.replace(**{"simulation.log_every": 7}), engine=ENGINE)
+    assert sparse.t.size == 60 // 7 + 1 and every.t.size == 61
+    np.testing.assert_array_equal(sparse["U"], every["U"][::7])           # the same run, fewer samples
+    assert set(sparse.peaks) == set(every.peaks)
+    for name in every.peaks:                                                # the same arithmetic: exact
+        np.testing.assert_array_equal(sparse.peaks[name], every.peaks[name], err_msg=name)
+    for name in every.means:
+        np.testing.assert_array_equal(sparse.means[name], every.means[name], err_msg=name)
+    # U peaks in the first steps (measured 370 V at 2–5 ms), between the samples the sparse log keeps
+    assert np.abs(sparse["U"]).max(axis=0)[0] < 0.95 * sparse.peaks["U"][0]
+    assert peak(sparse, "U") == every.peaks["U"].tolist() == np.abs(every["U"]).max(axis=0).tolist()
+    np.testing.assert_allclose(every.means["e"], every["e"].mean(axis=0), rtol=1e-12, atol=1e-18)
+    assert summary(sparse)["peak_voltage"] == summary(every)["peak_voltage"]
+
+
+def test_the_peak_of_a_scalar_signal_is_a_one_entry_list_either_way():
+    res = make_results(peaks={"rho": np.array(2.0)})
+    assert peak(res, "rho") == [2.0]
+    assert peak(res, "rho", t0=0.0) == pytest.approx([2.0], rel=1e-6)
+    assert peak(make_results(), "rho") == pytest.approx([2.0], rel=1e-6)
 
 
 def test_summary_collects_everything():
-    res = make_results()
+    res = make_results(config={"engine": "interpreted"})
     s = summary(res)
-    assert {"rmse", "rmse_subtask", "peak_current", "peak_voltage", "status", "final_time"} <= set(s)
-    assert s["rmse"] == rmse_per_coordinate(res)
-    assert s["rmse_subtask"] == rmse_subtask(res)
-    assert s["peak_current"] == peak_abs(res, "I")
-    assert s["status"] == "completed"
+    assert set(s) == {"l2_e", "l2_e_after_1s", "l2_e_N", "peak_current", "peak_voltage", "peak_current_after_1s",
+                      "peak_voltage_after_1s", "peak_torque", "status", "final_time", "wall_time", "engine"}
+    assert s["l2_e"] == l2_per_coordinate(res)
+    assert s["l2_e_after_1s"] == l2_per_coordinate(res, 1.0) != s["l2_e"]
+    assert s["l2_e_N"] == l2_subtask(res)
+    assert s["peak_current"] == peak(res, "I") and s["peak_voltage"] == peak(res, "U")
+    assert s["peak_current_after_1s"] == peak(res, "I", 1.0) and s["peak_torque"] == peak(res, "tau")
+    assert (s["status"], s["engine"]) == ("completed", "interpreted")
     assert s["final_time"] == pytest.approx(2 * math.pi)
-    torque_only = Results(t=res.t, signals={"e": res["e"], "e_N": res["e_N"]})
-    assert summary(torque_only)["peak_current"] == []
+
+
+def test_summary_of_a_short_run_and_of_a_torque_driven_one():
+    short = Results(t=np.linspace(0.0, 0.5, 51), signals={"e": np.ones((51, 2)), "I": np.ones((51, 3)),
+                                                            "U": np.ones((51, 3)), "tau": np.ones((51, 3))})
+    s = summary(short)
+    assert s["l2_e_after_1s"] == [] and s["peak_current"] == [1.0] * 3   # no second to skip
+    assert s["engine"] == "" and math.isnan(s["l2_e_N"])
+    torque = Results(t=short.t, signals={"e": short["e"], "tau": 3.0 * short["tau"]})
+    s = summary(torque)
+    assert s["peak_current"] == [] and s["peak_voltage"] == [] and s["peak_torque"] == [3.0] * 3

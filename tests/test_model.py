@@ -1,4 +1,5 @@
-"""RobotModel against closed-form planar dynamics, finite differences and its error messages."""
+"""RobotModel and its providers (known_terms, forward_dynamics) against closed-form planar
+dynamics, finite differences and Pinocchio's separate passes; its error messages."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from rled_redundant.exceptions import (
     FrameNotFoundError,
     MalformedUrdfError,
     ParameterError,
+    SingularConfigurationError,
     StateSizeError,
     UnsupportedRobotError,
     UrdfNotFoundError,
@@ -21,11 +23,13 @@ from rled_redundant.model import (
     InertialPerturbation,
     RobotModel,
     TaskKind,
-    damped_least_squares_step,
+    forward_dynamics,
+    known_terms,
 )
 from rled_redundant.urdf import PAPER_3R, PLANAR_4R, PlanarArmSpec, planar_arm_urdf
 
 RTOL = 1e-9
+FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +47,7 @@ def test_mass_matrix_matches_closed_form(model, paper_arm, rng):
         expected = paper_3r_mass_matrix(paper_arm, q)
         assert_rel(model.evaluate(q, v).M, expected, RTOL, "M from evaluate")
         assert_rel(model.mass_matrix(q), expected, RTOL, "M from crba")
+        assert_rel(known_terms(model, q, v).M, expected, RTOL, "M from known_terms")
         assert_rel(paper_arm.mass_matrix(q), expected, 1e-12, "two closed forms")
 
 
@@ -60,6 +65,7 @@ def test_coriolis_matrix_is_the_christoffel_one(model, paper_arm, rng):
         expected = paper_arm.coriolis_matrix(q, v)
         assert_rel(model.evaluate(q, v).C, expected, RTOL, "C from evaluate")
         assert_rel(model.coriolis_matrix(q, v), expected, RTOL, "C")
+        assert_rel(known_terms(model, q, v).C, expected, RTOL, "C from known_terms")
 
 
 def test_gravity_matches_closed_form(model, paper_arm, rng):
@@ -67,14 +73,27 @@ def test_gravity_matches_closed_form(model, paper_arm, rng):
         expected = paper_3r_gravity(paper_arm, q)
         assert_rel(model.evaluate(q, v).G, expected, RTOL, "G from evaluate")
         assert_rel(model.gravity_torque(q), expected, RTOL, "G")
+        assert_rel(known_terms(model, q, v).G, expected, RTOL, "G from known_terms")
         assert_rel(paper_arm.gravity(q), expected, 1e-12, "two closed forms")
 
 
 def test_gravity_along_the_joint_axes_gives_no_torque(rng):
     horizontal = RobotModel.from_urdf("planar_3r", gravity=GRAVITY_ALONG_AXES)
     for q, v in random_states(rng, 3, count=4):
-        assert np.allclose(horizontal.gravity_torque(q), 0.0, rtol=0, atol=1e-14)
-        assert np.allclose(horizontal.evaluate(q, v).G, 0.0, rtol=0, atol=1e-14)
+        assert np.allclose(horizontal.gravity_torque(q), 0.0, rtol=0, atol=1e-14), "G of a horizontal arm"
+        assert np.allclose(horizontal.evaluate(q, v).G, 0.0, rtol=0, atol=1e-14), "G from evaluate"
+        G = known_terms(horizontal, q, v).G
+        assert G.shape == (3,) and np.allclose(G, 0.0, rtol=0, atol=1e-14), "G from known_terms"
+
+
+def test_forward_dynamics_solves_eq_6_in_closed_form(model, paper_arm, rng):
+    """q̈ = M⁻¹ (τ − C q̇ − G) from the closed forms, against the articulated-body algorithm."""
+    for q, v in random_states(rng, 3, count=5):
+        tau = 10.0 * rng.normal(size=3)
+        expected = np.linalg.solve(paper_3r_mass_matrix(paper_arm, q),
+                                   tau - paper_arm.coriolis_matrix(q, v) @ v - paper_3r_gravity(paper_arm, q))
+        assert_rel(forward_dynamics(model, q, v, tau), expected, RTOL, "q̈ of forward_dynamics")
+        assert_rel(model.forward_dynamics(q, v, tau), expected, RTOL, "q̈ of RobotModel.forward_dynamics")
 
 
 def test_energies_match_closed_form(model, paper_arm, rng):
@@ -87,10 +106,10 @@ def test_energies_match_closed_form(model, paper_arm, rng):
 
 
 def test_mass_matrix_is_symmetric_positive_definite(model, rng):
-    for q, _ in random_states(rng, 3):
-        M = model.mass_matrix(q)
-        assert np.array_equal(M, M.T)
-        assert np.linalg.eigvalsh(M).min() > 0.0
+    for q, v in random_states(rng, 3):
+        for M in (model.mass_matrix(q), known_terms(model, q, v).M):
+            assert np.array_equal(M, M.T), "M is filled symmetric"
+            assert np.linalg.eigvalsh(M).min() > 0.0
 
 
 def test_mdot_minus_two_c_is_skew_symmetric(model, rng):
@@ -99,28 +118,33 @@ def test_mdot_minus_two_c_is_skew_symmetric(model, rng):
         Mdot = (model.mass_matrix(q + h * v) - model.mass_matrix(q - h * v)) / (2 * h)
         S = Mdot - 2.0 * model.coriolis_matrix(q, v)
         for eta in rng.normal(size=(5, 3)):
-            assert abs(eta @ S @ eta) <= 1e-7 * np.linalg.norm(Mdot) * (eta @ eta)
-        assert np.allclose(S, -S.T, atol=1e-7 * np.linalg.norm(Mdot))
+            assert abs(eta @ S @ eta) <= 1e-7 * np.linalg.norm(Mdot) * (eta @ eta), "ηᵀ(Ṁ − 2C)η, rel. 1e-7"
+        assert np.allclose(S, -S.T, atol=1e-7 * np.linalg.norm(Mdot)), "Ṁ − 2C skew, rel. 1e-7"
 
 
 def test_horizontal_arm_has_the_same_inertia(model, rng):
     horizontal = RobotModel.from_urdf("planar_3r", gravity=GRAVITY_ALONG_AXES)
     for q, v in random_states(rng, 3, count=3):
-        assert np.allclose(horizontal.mass_matrix(q), model.mass_matrix(q), rtol=0, atol=1e-14)
+        assert_rel(horizontal.mass_matrix(q), model.mass_matrix(q), 1e-14, "M whatever the gravity")
 
 
 KINEMATIC_CASES = [
-    ("planar_3r", "tool", TaskKind.PLANAR),
-    ("planar_4r", "tool", TaskKind.PLANAR),
-    ("ur5", "tool0", TaskKind.POSITION),
-    ("panda", "panda_hand", TaskKind.POSE),
+    ("planar_3r", "tool", TaskKind.PLANAR, ()),
+    ("planar_4r", "tool", TaskKind.PLANAR, ()),
+    ("ur5", "tool0", TaskKind.POSITION, ()),
+    ("panda", "panda_hand", TaskKind.POSE, ()),         # the fingers (prismatic) do not move the hand
+    ("panda", "panda_hand", TaskKind.POSITION, FINGERS),
 ]
 
 
-@pytest.fixture(scope="module", params=KINEMATIC_CASES, ids=[c[0] + "-" + c[2].value for c in KINEMATIC_CASES])
+def _case_id(case) -> str:
+    return f"{case[0]}-{case[2].value}" + ("-locked" if case[3] else "")
+
+
+@pytest.fixture(scope="module", params=KINEMATIC_CASES, ids=[_case_id(c) for c in KINEMATIC_CASES])
 def kinematic_model(request) -> RobotModel:
-    name, tip, task = request.param
-    return RobotModel.from_urdf(name, tip, task)
+    name, tip, task, locked = request.param
+    return RobotModel.from_urdf(name, tip, task, locked_joints=locked)
 
 
 def random_configuration(model: RobotModel, rng: np.random.Generator) -> np.ndarray:
@@ -136,18 +160,18 @@ def test_jacobian_matches_finite_differences_of_the_task(kinematic_model, rng):
         q = random_configuration(m, rng)
         J = m.jacobian(q)
         assert J.shape == (m.m, m.n)
-        assert np.allclose(m.evaluate(q, np.zeros(m.n), dynamics=False).J, J, rtol=0, atol=1e-14)
+        assert_rel(m.evaluate(q, np.zeros(m.n), dynamics=False).J, J, 1e-12, "J from evaluate")
         for k in range(m.n):
             dq = h * np.eye(m.n)[k]
             dz = (m.task_position(q + dq) - m.task_position(q - dq)) / (2 * h)
-            assert np.allclose(J[: dz.size, k], dz, atol=1e-8)
+            assert np.allclose(J[: dz.size, k], dz, atol=1e-8), f"column {k} vs central differences (h = 1e-6)"
             if m.task is TaskKind.POSE:
                 R_plus, R_minus = m.tip_placement(q + dq).rotation, m.tip_placement(q - dq).rotation
                 omega = pin.log3(R_plus @ R_minus.T) / (2 * h)  # world angular velocity
-                assert np.allclose(J[3:, k], omega, atol=1e-8)
+                assert np.allclose(J[3:, k], omega, atol=1e-8), f"angular column {k} vs central differences"
 
 
-def test_jdot_qdot_matches_finite_differences_of_j_qdot(kinematic_model, rng):
+def test_jdot_matches_finite_differences_of_j_along_qdot(kinematic_model, rng):
     m = kinematic_model
     h = 1e-6
     for _ in range(3):
@@ -155,31 +179,76 @@ def test_jdot_qdot_matches_finite_differences_of_j_qdot(kinematic_model, rng):
         v = rng.normal(size=m.n)
         terms = m.evaluate(q, v, dynamics=False)
         expected = (m.jacobian(q + h * v) @ v - m.jacobian(q - h * v) @ v) / (2 * h)
-        assert np.allclose(terms.Jdot @ v, expected, atol=1e-7 * max(1.0, np.linalg.norm(expected)))
-        # and the whole matrix, column by column
+        assert np.allclose(terms.Jdot @ v, expected, atol=1e-7 * max(1.0, np.linalg.norm(expected))), "J̇ q̇"
         Jdot_fd = (m.jacobian(q + h * v) - m.jacobian(q - h * v)) / (2 * h)
-        assert np.allclose(terms.Jdot, Jdot_fd, atol=1e-7)
+        assert np.allclose(terms.Jdot, Jdot_fd, atol=1e-7), "J̇ vs central differences (h = 1e-6)"
 
 
-def test_evaluate_reads_the_jacobians_the_coriolis_pass_leaves(kinematic_model, rng):
-    """evaluate() takes J and J̇ from the joint Jacobians computeCoriolisMatrix fills, instead
-    of a computeJointJacobiansTimeVariation pass: the same arithmetic, bit for bit."""
+def test_evaluate_agrees_with_pinocchios_separate_kinematics_pass(kinematic_model, rng):
+    """evaluate() reads J and J̇ from the joint Jacobians the Coriolis pass leaves: the same
+    as a computeJointJacobiansTimeVariation pass of its own, to rounding."""
     m = kinematic_model
     data = m.model.createData()
-    for _ in range(5):
+    for _ in range(3):
         q, v = random_configuration(m, rng), rng.normal(size=m.n)
         terms = m.evaluate(q, v)
         pin.computeJointJacobiansTimeVariation(m.model, data, q, v)
         pin.updateFramePlacement(m.model, data, m.tip_id)
         J = pin.getFrameJacobian(m.model, data, m.tip_id, pin.LOCAL_WORLD_ALIGNED)[m.task.rows]
         Jdot = pin.getFrameJacobianTimeVariation(m.model, data, m.tip_id, pin.LOCAL_WORLD_ALIGNED)[m.task.rows]
-        np.testing.assert_array_equal(terms.J, J)
-        np.testing.assert_array_equal(terms.Jdot, Jdot)
-        np.testing.assert_array_equal(terms.z, data.oMf[m.tip_id].translation[: min(m.m, 3)])
-        np.testing.assert_array_equal(terms.M, terms.M.T)
-        m.frame_dynamics(q, v)  # and its joint Jacobians are computeJointJacobians' (the manipulability gradient's)
+        assert_rel(terms.J, J, 1e-12, "J")
+        assert_rel(terms.Jdot, Jdot, 1e-12, "J̇")
+        np.testing.assert_allclose(terms.z, data.oMf[m.tip_id].translation[: min(m.m, 3)], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(terms.rotation, data.oMf[m.tip_id].rotation, rtol=0, atol=1e-14)
+
+
+def test_known_terms_are_the_robot_models_terms(kinematic_model, rng):
+    """The provider the engine gives the controller's laws returns the M, C, G, J, J̇ and tip
+    placement of the RobotModel methods, and Pinocchio's world joint Jacobians."""
+    m = kinematic_model
+    data = m.model.createData()
+    for _ in range(3):
+        q, v = random_configuration(m, rng), rng.normal(size=m.n)
+        k = known_terms(m, q, v)
+        assert k.J6.shape == k.J6_dot.shape == k.Jw.shape == (6, m.n)
+        assert_rel(k.M, m.mass_matrix(q), 1e-12, "M")
+        assert_rel(k.C, m.coriolis_matrix(q, v), 1e-12, "C")
+        np.testing.assert_allclose(k.G, m.gravity_torque(q), rtol=1e-12, atol=1e-12, err_msg="G")
+        assert_rel(k.J6[m.task.rows], m.jacobian(q), 1e-12, "J")
+        assert_rel(k.J6_dot[m.task.rows], m.evaluate(q, v, dynamics=False).Jdot, 1e-12, "J̇")
+        tip = m.tip_placement(q)
+        np.testing.assert_allclose(k.p, tip.translation, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(k.R, tip.rotation, rtol=0, atol=1e-14)
         pin.computeJointJacobians(m.model, data, q)
-        np.testing.assert_array_equal(m.joint_jacobians(), data.J)
+        assert_rel(k.Jw, data.J, 1e-12, "Jw, the world joint Jacobians")
+
+
+def test_known_terms_are_the_tip_velocity_and_its_rate(kinematic_model, rng):
+    """J6 maps q̇ to the tip's linear and (world) angular velocity; J6_dot is dJ6/dt along q̇."""
+    m = kinematic_model
+    h = 1e-6
+    q, v = random_configuration(m, rng), rng.normal(size=m.n)
+    k = known_terms(m, q, v)
+    plus, minus = m.tip_placement(q + h * v), m.tip_placement(q - h * v)
+    np.testing.assert_allclose(k.J6[:3] @ v, (plus.translation - minus.translation) / (2 * h), atol=1e-7,
+                               err_msg="linear velocity vs central differences (h = 1e-6)")
+    np.testing.assert_allclose(k.J6[3:] @ v, pin.log3(plus.rotation @ minus.rotation.T) / (2 * h), atol=1e-7,
+                               err_msg="angular velocity vs central differences")
+    J_plus, J_minus = known_terms(m, q + h * v, v).J6, known_terms(m, q - h * v, v).J6
+    np.testing.assert_allclose(k.J6_dot, (J_plus - J_minus) / (2 * h), atol=1e-6,
+                               err_msg="J̇6 vs central differences")
+
+
+def test_known_terms_do_not_change_when_the_model_is_evaluated_again(model, rng):
+    """Each KnownTerms owns its arrays: a later evaluation (which reuses the model's Pinocchio
+    data) leaves an earlier one as it was."""
+    q1, v1 = rng.uniform(-1, 1, 3), rng.normal(size=3)
+    first = known_terms(model, q1, v1)
+    saved = [np.array(a, copy=True) for a in first]
+    known_terms(model, q1 + 0.5, -v1)
+    model.evaluate(q1 - 0.3, v1)
+    for name, a, b in zip(first._fields, first, saved):
+        np.testing.assert_array_equal(a, b, err_msg=f"KnownTerms.{name} changed")
 
 
 def test_jacobian_derivatives_match_finite_differences(kinematic_model, rng):
@@ -189,15 +258,17 @@ def test_jacobian_derivatives_match_finite_differences(kinematic_model, rng):
         q = random_configuration(m, rng)
         v = rng.normal(size=m.n)
         J, H, Hdot = m.jacobian_derivatives(q, v)
-        assert H.shape == Hdot.shape == (m.m, m.n, m.n)
-        assert np.allclose(J, m.jacobian(q), atol=1e-14)
+        assert J.shape == (m.m, m.n)
+        assert H.shape == Hdot.shape == (m.n, m.m, m.n)
+        assert_rel(J, m.jacobian(q), 1e-12, "J")
         for k in range(m.n):
             dq = h * np.eye(m.n)[k]
-            assert np.allclose(H[:, :, k], (m.jacobian(q + dq) - m.jacobian(q - dq)) / (2 * h), atol=1e-8)
+            fd = (m.jacobian(q + dq) - m.jacobian(q - dq)) / (2 * h)
+            assert np.allclose(H[k], fd, atol=1e-8), f"H[{k}] = ∂J/∂q_{k} vs central differences (h = 1e-6)"
         H_fd = (m.jacobian_derivatives(q + h * v, v)[1] - m.jacobian_derivatives(q - h * v, v)[1]) / (2 * h)
-        assert np.allclose(Hdot, H_fd, atol=1e-7)
+        assert np.allclose(Hdot, H_fd, atol=1e-7), "Ḣ vs central differences of H along q̇"
         # J̇ = Σ_k ∂J/∂q_k q̇_k
-        assert np.allclose(H @ v, m.evaluate(q, v, dynamics=False).Jdot, atol=1e-10)
+        assert_rel(np.tensordot(v, H, axes=1), m.evaluate(q, v, dynamics=False).Jdot, 1e-10, "Σ H[k] q̇_k = J̇")
 
 
 def test_pseudo_inverse_and_null_space_projector(kinematic_model, rng):
@@ -210,6 +281,20 @@ def test_pseudo_inverse_and_null_space_projector(kinematic_model, rng):
         assert np.allclose(P @ P, P, atol=1e-10)
         assert np.allclose(J @ P, 0.0, atol=1e-10)
         assert np.allclose(J_pinv, np.linalg.pinv(J), atol=1e-8)
+
+
+def test_chain_structure_of_the_panda_with_its_fingers():
+    """0/1 floats: the fingers are prismatic and do not move the hand; every arm joint moves
+    the frames of the joints after it."""
+    panda = RobotModel.from_urdf("panda", "panda_hand", TaskKind.POSE)
+    revolute, ancestor, in_support = panda.chain_structure()
+    assert revolute.dtype == ancestor.dtype == in_support.dtype == np.float64
+    np.testing.assert_array_equal(revolute, [1.0] * 7 + [0.0, 0.0])
+    np.testing.assert_array_equal(in_support, [1.0] * 7 + [0.0, 0.0])
+    expected = np.zeros((9, 9))
+    for k in range(7):
+        expected[k, k + 1:] = 1.0  # joint k moves the arm joints after it and both fingers
+    np.testing.assert_array_equal(ancestor, expected)
 
 
 def closed_form_known(
@@ -241,8 +326,11 @@ def test_known_model_differs_exactly_by_the_perturbation(model, perturbation, ar
         assert_rel(known.mass_matrix(q), paper_3r_mass_matrix(arm, q), RTOL, "known M")
         assert_rel(known.gravity_torque(q), paper_3r_gravity(arm, q), RTOL, "known G")
         assert_rel(known.coriolis_matrix(q, v), arm.coriolis_matrix(q, v), RTOL, "known C")
+        terms = known_terms(known, q, v)
+        assert_rel(terms.M, paper_3r_mass_matrix(arm, q), RTOL, "known M from known_terms")
+        assert_rel(terms.G, paper_3r_gravity(arm, q), RTOL, "known G from known_terms")
         # kinematics are untouched
-        assert np.allclose(known.jacobian(q), model.jacobian(q), atol=1e-15)
+        assert_rel(known.jacobian(q), model.jacobian(q), 1e-14, "known J")
     # the true model is unchanged
     q = rng.uniform(-1, 1, 3)
     assert_rel(model.mass_matrix(q), paper_3r_mass_matrix(PlanarArm.from_spec(PAPER_3R), q), RTOL, "true M")
@@ -252,24 +340,43 @@ def test_identity_perturbation_reproduces_the_model(model, rng):
     p = InertialPerturbation()
     assert p.is_identity
     assert not InertialPerturbation(mass_scale={"link1": 1.1}).is_identity
+    assert not InertialPerturbation(payload_mass=1.0).is_identity
     known = model.perturbed(p)
     q, v = next(random_states(rng, 3))
-    assert np.allclose(known.mass_matrix(q), model.mass_matrix(q), rtol=1e-14, atol=0)
-    assert np.allclose(known.coriolis_matrix(q, v), model.coriolis_matrix(q, v), rtol=1e-14, atol=1e-15)
+    assert_rel(known.mass_matrix(q), model.mass_matrix(q), 1e-14, "M")
+    assert_rel(known.coriolis_matrix(q, v), model.coriolis_matrix(q, v), 1e-14, "C")
 
 
 @pytest.mark.parametrize(
-    "kwargs",
-    [dict(mass_scale=0.0), dict(inertia_scale=-1.0), dict(mass_scale={"link1": 0.0}), dict(payload_mass=-1.0)],
+    ("kwargs", "key"),
+    [(dict(mass_scale=0.0), "mass_scale"), (dict(inertia_scale=-1.0), "inertia_scale"),
+     (dict(mass_scale={"link1": 0.0}), "mass_scale.link1"), (dict(payload_mass=-1.0), "payload_mass"),
+     (dict(mass_scale="big"), "mass_scale"), (dict(payload_link=3), "payload_link")],
 )
-def test_invalid_perturbation_is_refused(kwargs):
-    with pytest.raises(ParameterError, match="InertialPerturbation"):
+def test_invalid_perturbation_is_refused_naming_the_key(kwargs, key):
+    with pytest.raises(ParameterError, match=f"InertialPerturbation.{key}"):
         InertialPerturbation(**kwargs)
+    with pytest.raises(ParameterError, match=f"known_model.{key}"):
+        InertialPerturbation.from_table(kwargs, "known_model")
 
 
 def test_the_payload_goes_to_the_link_carrying_the_tip_unless_named(model):
     assert model.payload_link() == "tool"  # the tip frame's body (a fixed joint on link3)
     assert model.payload_link(InertialPerturbation(payload_link="link2")) == "link2"
+
+
+def test_a_payload_on_a_named_link_is_a_point_mass_at_its_origin(model, rng):
+    """payload_mass on link2 replaces link2's inertial by a point mass at joint 2."""
+    known = model.perturbed(InertialPerturbation(payload_link="link2", payload_mass=1.5))
+    l1 = PAPER_3R.lengths[0]
+    for q, _ in random_states(rng, 3, count=3):
+        # link2 removed from the closed form, the point mass at the elbow (l1 e(q1)) added
+        arm = PlanarArm.from_spec(PAPER_3R)
+        without = PlanarArm(lengths=arm.lengths, masses=arm.masses * [1, 0, 1], inertias=arm.inertias * [1, 0, 1],
+                            payload=arm.payload)
+        elbow_jac = l1 * np.array([[-np.sin(q[0]), 0, 0], [np.cos(q[0]), 0, 0]])
+        expected = without.mass_matrix(q) + 1.5 * elbow_jac.T @ elbow_jac
+        assert_rel(known.mass_matrix(q), expected, RTOL, "M with a point mass on link2")
 
 
 def test_unknown_payload_link_lists_the_links(model):
@@ -343,7 +450,9 @@ def test_unsupported_joint_types(joint_type, expected):
 
 def test_prismatic_joints_are_supported():
     text = planar_arm_urdf(PAPER_3R).replace('type="revolute"', 'type="prismatic"', 1)
-    assert RobotModel(urdf_text=text, tip_frame="tool").n == 3
+    model = RobotModel(urdf_text=text, tip_frame="tool")
+    assert model.n == 3
+    np.testing.assert_array_equal(model.chain_structure()[0], [0.0, 1.0, 1.0])
 
 
 def test_locked_joints_reduce_the_model():
@@ -361,23 +470,42 @@ def test_inverse_kinematics(model):
     target = np.array([0.45 + 0.2, 0.57])  # the start of the paper's path, eq. 46
     q = model.inverse_kinematics(target, q0)
     assert np.allclose(model.task_position(q), target, atol=1e-11)
+    # a minimum-norm solution from q0: no step along the null space of J at the solution
+    J = model.jacobian(q)
+    null = np.eye(3) - np.linalg.pinv(J) @ J
+    assert np.linalg.norm(null @ (q - q0)) < 0.1 * np.linalg.norm(q - q0)
     with pytest.raises(ParameterError, match="out of reach"):
         model.inverse_kinematics(np.array([5.0, 0.0]), q0, max_iter=20)
 
 
-@pytest.mark.parametrize("J", [
-    np.array([[0.3, -0.2, 0.5], [0.1, 0.4, -0.7]]),
-    np.array([[0.1, 0.0, 0.0], [1.0, 1.0, 0.5]]),  # |A10| > |A00|: the elimination swaps the rows
-    np.array([[0.2, 0.1, -0.3, 0.4, 0.0, 0.1], [0.0, 0.5, 0.1, -0.2, 0.3, 0.0], [1.0, 0.2, 0.0, 0.1, -0.1, 0.6],
-              [0.3, 0.3, 0.3, 0.0, 0.2, -0.4]]),
-])
-def test_damped_least_squares_step_is_the_minimum_norm_step(J):
-    """Jᵀ (J Jᵀ + λI)⁻¹ e, against NumPy's solve of the same formula."""
-    e = np.linspace(-0.3, 0.4, J.shape[0])
-    step = damped_least_squares_step(J, e, 1e-10)
-    expected = J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(J.shape[0]), e)
-    assert np.allclose(step, expected, rtol=1e-12, atol=1e-15)
-    assert np.allclose(J @ step, e, atol=1e-8)  # it reaches e (λ small)
+def test_inverse_kinematics_with_an_orientation():
+    panda = RobotModel.from_urdf("panda", "panda_hand", TaskKind.POSE, locked_joints=FINGERS)
+    q0 = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])
+    start = panda.tip_placement(q0)
+    target = start.translation + np.array([0.05, -0.03, 0.04])
+    rotation = pin.exp3(np.array([0.1, -0.2, 0.15])) @ start.rotation
+    q = panda.inverse_kinematics(target, q0, rotation=rotation)
+    reached = panda.tip_placement(q)
+    np.testing.assert_allclose(reached.translation, target, atol=1e-11)
+    np.testing.assert_allclose(pin.log3(rotation @ reached.rotation.T), 0.0, atol=1e-11)
+
+
+def test_check_regular_refuses_a_singular_start(model):
+    with pytest.raises(SingularConfigurationError, match=r"singular at q = .*det\(J Jᵀ\).*bend the arm"):
+        model.check_regular(np.zeros(3))  # stretched out
+    with pytest.raises(SingularConfigurationError, match="move the start"):
+        model.check_regular(np.array([0.4, 0.0, 0.0]), hint="move the start")
+    model.check_regular(np.array([0.3, 0.9, 0.9]))  # bent: regular
+
+
+def test_from_config_rebuilds_the_model(tmp_path, rng):
+    by_name = RobotModel.from_config({"urdf": "planar_4r", "tip_frame": "tool", "task": "planar",
+                                      "gravity": list(GRAVITY_ALONG_AXES)})
+    assert by_name.n == 4 and by_name.gravity == GRAVITY_ALONG_AXES
+    spec = PlanarArmSpec(lengths=(0.3, 0.3, 0.2), masses=(1.0, 1.0, 0.5))
+    from_text = RobotModel.from_config({"urdf": "gone.urdf", "urdf_text": planar_arm_urdf(spec), "tip_frame": "tool"})
+    q = rng.uniform(-1, 1, 3)
+    assert_rel(from_text.mass_matrix(q), PlanarArm.from_spec(spec).mass_matrix(q), RTOL, "M of the kept URDF text")
 
 
 def test_joint_limits_come_from_the_urdf(model):
@@ -396,38 +524,3 @@ def test_planar_4r_matches_the_generic_closed_form(rng):
         assert_rel(terms.C, arm.coriolis_matrix(q, v), RTOL, "C")
         assert_rel(terms.G, arm.gravity(q), RTOL, "G")
         assert np.allclose(terms.z, arm.tip(q), atol=1e-14)
-
-
-@pytest.mark.parametrize("arm", ["planar", "panda"])
-def test_frame_jacobians_from_the_kinematics_views_are_pinocchios_bit_for_bit(arm, rng):
-    # The fused simulation step computes the tip's LOCAL_WORLD_ALIGNED J and J̇ from the views
-    # that the known model's dynamics function leaves updated, instead of two Pinocchio calls.
-    from rled_redundant.model import frame_jacobians_lwa
-
-    if arm == "planar":
-        model = RobotModel.from_urdf("planar_3r", "tool", TaskKind.PLANAR, gravity=GRAVITY_IN_PLANE)
-    else:
-        model = RobotModel.from_urdf("panda", "panda_hand", TaskKind.POSITION, gravity=(0, 0, -9.81),
-                                     locked_joints=("panda_finger_joint1", "panda_finger_joint2"))
-    dynamics, views = model.dynamics_function(), model.kinematics_views()
-    support = model.chain_structure()[2]
-    for _ in range(50):
-        q, v = rng.uniform(-2, 2, model.n), rng.uniform(-2, 2, model.n)
-        M, C, G, _ = dynamics(q, v)
-        J, Jdot = frame_jacobians_lwa(*views, support)
-        M0, C0, G0, J0, Jdot0, placement = model.frame_dynamics(q, v)
-        np.testing.assert_array_equal(J, J0)
-        np.testing.assert_array_equal(Jdot, Jdot0)
-        np.testing.assert_array_equal(views[4], placement.translation)
-        for a, b in ((M, M0), (C, C0), (G, G0)):
-            np.testing.assert_array_equal(a, b)
-    # and J, J̇ are what they claim: the tip velocity and its rate along a motion
-    q, v = rng.uniform(-2, 2, model.n), rng.uniform(-2, 2, model.n)
-    dynamics(q, v)
-    J, Jdot = frame_jacobians_lwa(*views, support)
-    h = 1e-6
-    p_of = lambda s: model.tip_placement(q + s * v).translation  # noqa: E731
-    np.testing.assert_allclose(J[:3] @ v, (p_of(h) - p_of(-h)) / (2 * h), atol=1e-7)
-    J_of = lambda s: model.jacobian(q + s * v)  # noqa: E731
-    rows = model.task.rows
-    np.testing.assert_allclose(Jdot[rows], (J_of(h) - J_of(-h)) / (2 * h), atol=1e-6)

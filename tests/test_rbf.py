@@ -1,15 +1,25 @@
 """The Gaussian RBF layer (eqs. 19, 25, 31) against the formula written out node by node,
-and what the paper's network (5 nodes, centres −2…2, σ = 0.2, raw inputs) sees."""
+the network a NetworkSpec makes, and what the paper's network (5 nodes, centres −2…2,
+σ = 0.2, raw inputs) sees."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from rled_redundant.controllers.task_space import network_input, task_space_terms
+from rled_redundant.controllers.task_space import network_input
 from rled_redundant.exceptions import ParameterError
-from rled_redundant.rbf import GaussianForm, RBFNetwork
+from rled_redundant.model import known_terms
+from rled_redundant.rbf import GaussianForm, Network, NetworkSpec, gaussian_basis
 from rled_redundant.scenario import build, paper_scenario
+from rled_redundant.schema import FINITE, Param, resolve, to_plain
+
+INPUT = Param(shape=("y",), unit="-", doc="the input", check=FINITE, optional=False)
+
+
+def network_of(spec: NetworkSpec, d: int, key: str = "net") -> Network:
+    """The Network ``spec`` makes for an input of d entries (as a controller's gains do)."""
+    return spec.law_values({"y": d}, key, INPUT)
 
 
 def gaussian(y, centre, width, scale, offset, k):
@@ -18,78 +28,103 @@ def gaussian(y, centre, width, scale, offset, k):
     return np.exp(-sum(x * x for x in u) / (k * width * width))
 
 
-@pytest.mark.parametrize(("form", "k"), [(GaussianForm.TWO_SIGMA_SQUARED, 2.0), (GaussianForm.SIGMA_SQUARED, 1.0)])
-def test_basis_is_the_gaussian_formula(form, k, rng):
+@pytest.mark.parametrize("k", [2.0, 1.0])
+def test_basis_is_the_gaussian_formula(k, rng):
     N, d = 4, 3
     centres = rng.normal(size=(N, d))
     widths = rng.uniform(0.5, 2.0, N)
     scale = rng.uniform(0.5, 2.0, d)
     offset = rng.normal(size=d)
-    net = RBFNetwork(centers=centres, widths=widths, input_scale=scale, input_offset=offset, form=form)
+    net = Network(centers=centres, inv_denominator=1.0 / (k * widths**2), input_scale=scale, input_offset=offset)
     for _ in range(5):
         y = rng.normal(size=d)
-        xi = net.basis(y)
+        xi = gaussian_basis(y, net)
         assert xi.shape == (N,)
         expected = [gaussian(y, centres[j], widths[j], scale, offset, k) for j in range(N)]
-        np.testing.assert_allclose(xi, expected, rtol=1e-13)
+        np.testing.assert_allclose(xi, expected, rtol=1e-13, err_msg="ξ vs the formula, rel. 1e-13")
     assert 0.0 < xi.min() and xi.max() <= 1.0
 
 
-def test_form_accepts_its_string_value():
-    net = RBFNetwork(centers=np.zeros((1, 1)), widths=1.0, form="sigma2")
-    assert net.form is GaussianForm.SIGMA_SQUARED
-    assert net.basis(np.array([1.0]))[0] == pytest.approx(np.exp(-1.0))
-    assert RBFNetwork(centers=np.zeros((1, 1)), widths=1.0).basis(np.array([1.0]))[0] == pytest.approx(np.exp(-0.5))
+def test_form_gives_the_denominator_and_accepts_its_string_value():
+    spec = NetworkSpec(nodes=1, low=0.0, high=0.0, width=1.0, form="sigma2")
+    assert spec.form is GaussianForm.SIGMA_SQUARED
+    assert gaussian_basis(np.array([1.0]), network_of(spec, 1))[0] == pytest.approx(np.exp(-1.0), rel=1e-15)
+    default = NetworkSpec(nodes=1, low=0.0, high=0.0, width=1.0)
+    assert default.form is GaussianForm.TWO_SIGMA_SQUARED
+    assert gaussian_basis(np.array([1.0]), network_of(default, 1))[0] == pytest.approx(np.exp(-0.5), rel=1e-15)
+    with pytest.raises(ParameterError, match=r"NetworkSpec.form = 'sigma' is not one of \['2sigma2', 'sigma2'\]"):
+        NetworkSpec(form="sigma")
 
 
 def test_a_node_is_one_at_its_centre_and_falls_off_with_the_width():
-    net = RBFNetwork(centers=[[1.0, -1.0]], widths=0.5)
-    assert net.basis(np.array([1.0, -1.0]))[0] == 1.0
+    net = Network(centers=np.array([[1.0, -1.0]]), inv_denominator=np.array([1.0 / (2 * 0.5**2)]),
+                  input_scale=np.ones(2), input_offset=np.zeros(2))
+    assert gaussian_basis(np.array([1.0, -1.0]), net)[0] == 1.0
     # one σ away along any direction: exp(−1/2) for the 2σ² form
-    assert net.basis(np.array([1.5, -1.0]))[0] == pytest.approx(np.exp(-0.5), rel=1e-14)
-    assert net.basis(np.array([1.0, -1.0 - 0.5]))[0] == pytest.approx(np.exp(-0.5), rel=1e-14)
+    assert gaussian_basis(np.array([1.5, -1.0]), net)[0] == pytest.approx(np.exp(-0.5), rel=1e-14)
+    assert gaussian_basis(np.array([1.0, -1.5]), net)[0] == pytest.approx(np.exp(-0.5), rel=1e-14)
 
 
-def test_diagonal_spreads_the_centres_on_the_input_diagonal():
-    net = RBFNetwork.diagonal(5, 20, low=-2.0, high=2.0, width=0.2)
-    assert net.nodes == 5 and net.input_dim == 20
+def test_the_spec_spreads_the_centres_on_the_input_diagonal():
+    net = network_of(NetworkSpec(nodes=5, low=-2.0, high=2.0, width=0.2), 20)
     assert net.centers.shape == (5, 20)
     for j, level in enumerate([-2.0, -1.0, 0.0, 1.0, 2.0]):
         np.testing.assert_array_equal(net.centers[j], np.full(20, level))
-    np.testing.assert_array_equal(net.widths, np.full(5, 0.2))
-    assert net.basis(np.full(20, 1.0)).argmax() == 3  # the node at 1 on the diagonal
-    assert net.basis(np.full(20, 1.0))[3] == 1.0
+    np.testing.assert_allclose(net.inv_denominator, np.full(5, 1.0 / (2 * 0.2**2)), rtol=1e-15)
+    np.testing.assert_array_equal(net.input_scale, np.ones(20))  # "raw": S = 1
+    np.testing.assert_array_equal(net.input_offset, np.zeros(20))
+    xi = gaussian_basis(np.full(20, 1.0), net)
+    assert xi.argmax() == 3 and xi[3] == 1.0  # the node at 1 on the diagonal
 
 
 def test_input_scale_and_offset_map_raw_inputs_onto_the_centres():
-    net = RBFNetwork.diagonal(3, 2, low=-1.0, high=1.0, width=0.3, input_scale=[0.5, 2.0], input_offset=[4.0, -1.0])
+    net = network_of(NetworkSpec(nodes=3, low=-1.0, high=1.0, width=0.3, input_scale=[0.5, 2.0]), 2)
+    np.testing.assert_array_equal(net.input_scale, [0.5, 2.0])
+    net = net._replace(input_offset=np.array([4.0, -1.0]))
     # S (y − o) = (1, 1) at y = o + (2, 0.5): the last node, exactly
-    xi = net.basis(np.array([6.0, -0.5]))
+    xi = gaussian_basis(np.array([6.0, -0.5]), net)
     assert xi[2] == 1.0
     np.testing.assert_allclose(xi[:2], [np.exp(-8.0 / 0.18), np.exp(-2.0 / 0.18)], rtol=1e-12)
-    np.testing.assert_array_equal(net.input_scale, [0.5, 2.0])
-    np.testing.assert_array_equal(net.input_offset, [4.0, -1.0])
+    # a single factor is used for every input
+    np.testing.assert_array_equal(network_of(NetworkSpec(input_scale=0.25), 3).input_scale, [0.25] * 3)
 
 
-def test_to_dict_rebuilds_the_same_network(rng):
-    net = RBFNetwork.diagonal(4, 3, width=0.7, input_scale=[1.0, 0.5, 0.25], form=GaussianForm.SIGMA_SQUARED)
-    again = RBFNetwork(**net.to_dict())
+def test_the_table_rebuilds_the_same_network(rng):
+    spec = NetworkSpec(nodes=4, width=0.7, input_scale=[1.0, 0.5, 0.25], form=GaussianForm.SIGMA_SQUARED.value)
+    again = NetworkSpec.from_table(to_plain(spec), "controller.network")
     y = rng.normal(size=3)
-    np.testing.assert_array_equal(again.basis(y), net.basis(y))
+    np.testing.assert_array_equal(gaussian_basis(y, network_of(again, 3)), gaussian_basis(y, network_of(spec, 3)))
 
 
 @pytest.mark.parametrize(
-    ("call", "match"),
+    ("kwargs", "match"),
     [
-        (lambda: RBFNetwork(centers=np.zeros((2, 3)), widths=0.0), "widths σ must be positive"),
-        (lambda: RBFNetwork(centers=np.zeros((2, 3)), widths=[1.0, -1.0]), "widths σ must be positive"),
-        (lambda: RBFNetwork.diagonal(0, 3), "nodes >= 1"),
-        (lambda: RBFNetwork.diagonal(3, 0), "dim >= 1"),
+        ({"width": 0.0}, r"controller.network.width = 0.0: every entry must be positive"),
+        ({"width": -1.0}, "controller.network.width"),
+        ({"nodes": 0}, r"controller.network.nodes = 0.0: every entry must be positive"),
+        ({"nodes": 2.5}, "controller.network.nodes = 2.5: give a whole number"),
+        ({"input_scale": "scaled"}, "controller.network.input_scale = 'scaled': give 'raw' or factors"),
+        ({"input_scale": [1.0, -1.0]}, "controller.network.input_scale"),
     ],
 )
-def test_bad_networks_are_refused(call, match):
+def test_bad_networks_are_refused_naming_the_key(kwargs, match):
     with pytest.raises(ParameterError, match=match):
-        call()
+        NetworkSpec.from_table(kwargs, "controller.network")
+
+
+def test_an_input_scale_of_the_wrong_size_is_refused():
+    with pytest.raises(ParameterError, match=r"net.input_scale has shape \(2,\) but needs \(3,\)"):
+        network_of(NetworkSpec(input_scale=[1.0, 2.0]), 3)
+
+
+def test_the_controllers_gains_make_the_networks_for_their_inputs():
+    setup = build(paper_scenario("g1"))
+    gains = setup.system.controller.values.gains
+    n, m = setup.known_model.n, setup.known_model.m
+    assert gains.network.centers.shape == (5, 4 * m + 4 * n)         # y of eq. 25
+    assert gains.current_network.centers.shape == (5, 4 * n)         # y₁ = [q, q̇, r, I] (eq. 31)
+    again = resolve(setup.scenario.controller.gains, setup.system.dims, "controller")
+    np.testing.assert_array_equal(again.network.centers, gains.network.centers)
 
 
 def test_paper_network_on_raw_inputs_is_essentially_zero_at_the_paper_start():
@@ -97,13 +132,17 @@ def test_paper_network_on_raw_inputs_is_essentially_zero_at_the_paper_start():
     20-dimensional raw input are nowhere near the paper's y, so Ŵᵀξ contributes nothing."""
     setup = build(paper_scenario("g1").replace(**{"controller.network.input_scale": "raw",
                                                   "controller.network.form": "2sigma2"}))
-    stage = setup.controller.stage
-    assert stage.network.nodes == 5 and stage.network.input_dim == 20
-    n = setup.known_model.n
-    q, v = setup.x0[:n], setup.x0[n:2 * n]
-    terms = task_space_terms(stage.known, stage.reference, stage.subtask, stage.gains.alpha, 0.0, q, v)
-    y = network_input(terms, q, v)
-    xi = stage.network.basis(y)
+    system = setup.system
+    net = system.controller.values.gains.network
+    assert net.centers.shape == (5, 20)
+    x0 = system.plant.initial
+    q, v = x0.q, x0.v
+    known = known_terms(setup.known_model, q, v)
+    ref = system.reference.law(0.0, system.reference.values)
+    task = system.task.law(known, ref, v, system.task.values)
+    sub = system.subtask.law(q, v, known, system.subtask.values)
+    y = network_input(task, sub, q, v)
+    xi = gaussian_basis(y, net)
     assert xi.max() < 1e-6
     # the nearest node, written out, to show it is the geometry and not an underflow bug
     nearest = min(np.sum((y - c) ** 2) for c in np.linspace(-2.0, 2.0, 5)[:, None] * np.ones(20))

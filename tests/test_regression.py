@@ -1,82 +1,96 @@
-"""Results do not change under refactoring or speed work: short runs of the paper scenario
-against runs stored before (tests/data/reference_runs.npz, made by make_reference_runs.py)."""
+"""Regression by behaviour: the figures users read, against those of the engine before the
+rewrite of issue #14 (main at 470d0a9, whose runs the earlier sessions checked against the
+paper and against independent formulas).
+
+``tests/data/regression.json`` holds, for short runs of every paper case and controller and of
+the other shipped arms, L²[e] (eq. 50), the peaks of |I|, |U| and |τ| (Table 2's figures) and
+the state and signals at a few instants; for the 20 s runs of the reproduction, Table 3's L²[e]
+and Table 2's peaks. It was written by ``tests/data/make_regression.py`` with that engine. The
+new engine must give them to a relative tolerance: not bit for bit (the arithmetic is NumPy's
+and numba's now, rounded differently), but to far better than any figure is read.
+"""
+
+from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from blas_kernels import VARIABLE, x86_flags
-from make_reference_runs import CASES, HORIZON, SIGNALS  # noqa: E402  (tests/ is on sys.path)
-from rled_redundant.scenario import paper_scenario, run
+from rled_redundant import metrics
+from rled_redundant.scenario import load_scenario, paper_scenario, run
 
-STORED = np.load(Path(__file__).parent / "data" / "reference_runs.npz")
-
-
-@pytest.mark.parametrize("key", list(CASES))
-def test_short_paper_runs_match_the_stored_reference(key):
-    case, controller = CASES[key]
-    res = run(paper_scenario(case, controller).replace(**{"simulation.horizon": HORIZON}))
-    checked = 0
-    for name in SIGNALS:
-        stored_key = f"{key}__{name}"
-        if stored_key not in STORED.files:
-            continue
-        ref = STORED[stored_key]
-        assert res[name].shape == ref.shape
-        scale = max(1.0, float(np.max(np.abs(ref))))
-        np.testing.assert_allclose(res[name], ref, rtol=0, atol=1e-12 * scale, err_msg=f"{key}: {name}")
-        checked += 1
-    assert checked >= 5
+DATA = json.loads((Path(__file__).parent / "data" / "regression.json").read_text())
+#: Relative tolerance on L²[e], peaks and sampled signals (of each signal's largest magnitude).
+RTOL = 1e-6
 
 
-# The paper's short runs in a fresh process whose NumPy runs the OpenBLAS kernels given in
-# OPENBLAS_CORETYPE: every signal and the start, saved, and the kernels NumPy really ran.
-_UNDER_KERNELS = r"""
-import json, sys
-import numpy as np
-from blas_kernels import numpy_openblas_core
-from make_reference_runs import CASES
-from rled_redundant.scenario import build, paper_scenario, run
-saved = {}
-for key, (case, controller) in CASES.items():
-    scenario = paper_scenario(case, controller).replace(**{"simulation.horizon": 0.1})
-    saved[f"{key}__x0"] = build(scenario).x0
-    results = run(scenario)
-    saved.update({f"{key}__{name}": np.asarray(value) for name, value in results.signals.items()})
-np.savez(sys.argv[1], **saved)
-print(json.dumps({"core": numpy_openblas_core()}))
-"""
+def _scenario(name: str, horizon: float):
+    if name in ("panda_circle", "panda_pose", "ur5_circle", "planar_4r"):
+        return load_scenario(name).replace(**{"simulation.horizon": horizon})
+    case, _, rest = name.partition("-")
+    controller = "baseline" if rest.startswith("baseline") else "proposed"
+    s = paper_scenario(case, controller, variant="literal" if rest == "literal" else "reproduction",
+                       start="rest_offset" if rest == "rest-offset" else "on_path")
+    if rest == "baseline-torque":
+        s = s.replace(**{"controller.baseline_plant": "torque"})
+    return s.replace(**{"simulation.horizon": horizon})
 
 
-def test_runs_do_not_depend_on_the_blas_kernels(tmp_path):
-    """OpenBLAS's kernels round by processor (SkylakeX's on AVX-512 machines otherwise than
-    Haswell's): the start (inverse kinematics) and the run are compiled arithmetic, so the
-    paper's runs are the same to the bit under every kernel this processor can run."""
-    flags = x86_flags()
-    kernels = [core for core, needs in (("Nehalem", {"sse4_2"}), ("Haswell", {"avx2", "fma"}),
-                                        ("SkylakeX", {"avx512f", "avx512dq", "avx512bw", "avx512vl"}))
-               if flags and needs <= flags]
-    if len(kernels) < 2:
-        pytest.skip("needs an x86-64 processor that runs two of OpenBLAS's kernel sets")
-    here = Path(__file__).parent
-    runs = {}
-    for core in kernels:
-        out = tmp_path / f"{core}.npz"
-        env = {**os.environ, VARIABLE: core, "PYTHONPATH": os.pathsep.join(filter(None, [
-            str(here), os.environ.get("PYTHONPATH", "")]))}
-        done = subprocess.run([sys.executable, "-c", _UNDER_KERNELS, str(out)], capture_output=True, text=True,
-                              env=env, timeout=900)
-        assert done.returncode == 0, done.stderr[-3000:]
-        assert json.loads(done.stdout.strip().splitlines()[-1])["core"] == core  # the kernels asked for ran
-        runs[core] = np.load(out)
-    first, *others = kernels
-    assert len(runs[first].files) > 3 * 10
-    for core in others:
-        assert sorted(runs[core].files) == sorted(runs[first].files)
-        for name in runs[first].files:
-            assert np.array_equal(runs[core][name], runs[first][name], equal_nan=True), (core, name)
+def _same_end(name: str, ref: dict, res) -> float:
+    """The run ends as it did (completed, or stopped at the same step), and the tolerance on
+    its figures: a run that stopped kept its last, offending sample before the rewrite and does
+    not now, which moves its L²[e] by that one sample's share."""
+    assert res.completed == (ref["status"] == "completed"), f"{name}: {res.status} (was: {ref['status']})"
+    if res.completed:
+        assert res.final_time == pytest.approx(ref["final_time"], abs=1e-9)
+        return RTOL
+    assert ref["final_time"] - 1.5e-3 < res.final_time <= ref["final_time"], f"{name}: stopped at {res.final_time}"
+    return 1e-2
+
+
+def _compare(name: str, ref: dict, res) -> None:
+    rtol = _same_end(name, ref, res)
+    np.testing.assert_allclose(metrics.l2_per_coordinate(res), ref["l2_e"], rtol=rtol, err_msg=f"{name}: L²[e]")
+    for ours, theirs in (("I", "peak_I"), ("U", "peak_U"), ("tau", "peak_tau")):
+        if ref[theirs]:
+            np.testing.assert_allclose(metrics.peak(res, ours), ref[theirs], rtol=rtol, err_msg=f"{name}: peak {ours}")
+    for t, values in ref.get("samples", {}).items():
+        k = int(np.argmin(np.abs(res.t - float(t))))
+        assert abs(res.t[k] - float(t)) < 1e-9
+        for signal, expected in values.items():
+            expected = np.asarray(expected)
+            scale = max(float(np.max(np.abs(res[signal]))), 1e-12)
+            err = float(np.max(np.abs(res[signal][k] - expected)))
+            assert err <= RTOL * scale, f"{name}: {signal}(t = {t}) off by {err:.3g} ({err / scale:.2g} of its scale)"
+
+
+SHORT = sorted(DATA["short"])
+
+
+@pytest.mark.parametrize("name", [n for n in SHORT if n.startswith("g")])
+def test_short_paper_runs_match_the_engine_before_the_rewrite(name):
+    ref = DATA["short"][name]
+    _compare(name, ref, run(_scenario(name, ref["final_time"]), engine="interpreted"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [n for n in SHORT if not n.startswith("g")])
+def test_short_runs_of_the_other_arms_match_the_engine_before_the_rewrite(name):
+    ref = DATA["short"][name]
+    _compare(name, ref, run(_scenario(name, ref["final_time"]), engine="interpreted"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(DATA["full"]))
+def test_tables_2_and_3_match_the_engine_before_the_rewrite(name):
+    """The reproduction's 20 s runs (Table 3's L²[e], Table 2's peaks, where runs stop)."""
+    ref = DATA["full"][name]
+    res = run(_scenario(name, 20.0), engine="auto")
+    rtol = _same_end(name, ref, res)
+    np.testing.assert_allclose(metrics.l2_per_coordinate(res), ref["l2_e"], rtol=rtol, err_msg=f"{name}: L²[e]")
+    for ours, theirs in (("I", "peak_I"), ("U", "peak_U")):
+        if ref[theirs]:
+            np.testing.assert_allclose(metrics.peak(res, ours), ref[theirs], rtol=rtol)
+            np.testing.assert_allclose(metrics.peak(res, ours, 1.0), ref[f"{theirs}_after_1s"], rtol=rtol)

@@ -1,5 +1,6 @@
-"""Replay in meshcat: the self-contained HTML export, checked in a real headless browser,
-and the live server."""
+"""Replay in meshcat: the self-contained HTML export (of synthetic runs and of saved ones,
+whose configuration names the robot), checked in a real headless browser where chromium is
+installed, and the live server."""
 
 from __future__ import annotations
 
@@ -25,6 +26,8 @@ from rled_redundant.replay import (
     replay_live,
 )
 from rled_redundant.results import Results
+from rled_redundant.scenario import paper_scenario, run
+from rled_redundant.urdf import PAPER_3R, write_planar_arm
 
 ROBOT = {"urdf": "planar_3r", "tip_frame": "tool", "task": "planar", "gravity": [0, 0, -9.81], "locked_joints": []}
 #: The paper arm's link colours in the generated URDF, as hues [deg].
@@ -73,6 +76,51 @@ def test_export_is_one_self_contained_file_with_the_animation(exported):
     objects = {c["path"] for c in commands if c["type"] == "set_object"}
     assert {"/meshcat/paths/desired", "/meshcat/paths/actual"} <= objects
     assert 'id="rled-time"' in html
+
+
+def test_a_saved_run_replays_from_its_own_configuration(tmp_path):
+    """A results file says which robot made it; the page draws the run's own paths."""
+    results = run(paper_scenario("g1").replace(**{"simulation.horizon": 0.3}), engine="interpreted")
+    loaded = Results.load(results.save(tmp_path / "g1.npz"))
+    path = export_html(loaded, tmp_path / "g1.html", fps=20)
+    commands = embedded_commands(path.read_text(encoding="utf-8"))
+    animation = next(c for c in commands if c["type"] == "set_animation")
+    clip = next(a["clip"] for a in animation["animations"] if a["path"] == "/meshcat/markers/desired")
+    keys = clip["tracks"][0]["keys"]
+    assert len(keys) == 7  # 0.3 s at 20 frames per second, both ends included
+    np.testing.assert_allclose(keys[-1]["value"][:2], loaded["z_d"][-1], atol=1e-6)  # the desired path's end
+    np.testing.assert_allclose(keys[0]["value"][:2], loaded["z_d"][0], atol=1e-6)
+
+
+def test_a_run_of_a_urdf_file_replays_after_the_file_is_gone(tmp_path):
+    """The configuration keeps a URDF file's text: the replay needs no file."""
+    urdf = write_planar_arm(PAPER_3R, tmp_path / "arm" / "my_arm.urdf")
+    s = paper_scenario("g1").replace(**{"robot.urdf": str(urdf), "simulation.horizon": 0.05})
+    results = run(s, engine="interpreted")
+    assert results.completed and "urdf_text" in results.config["robot"]
+    saved = results.save(tmp_path / "run.npz")
+    urdf.unlink()
+    assert export_html(Results.load(saved), tmp_path / "run.html").stat().st_size > 0.5e6
+
+
+def test_a_run_that_stopped_replays_up_to_its_last_finite_sample(tmp_path):
+    run_ = synthetic_run(duration=1.0)
+    run_.signals["q"][60:] = np.nan  # what a divergence leaves
+    html = export_html(run_, tmp_path / "stopped.html", fps=10).read_text(encoding="utf-8")
+    animation = next(c for c in embedded_commands(html) if c["type"] == "set_animation")
+    keys = animation["animations"][0]["clip"]["tracks"][0]["keys"]
+    # 0 … 0.5 s at 10 frames per second, then the last finite sample, t = 0.59 s
+    assert [k["time"] for k in keys] == pytest.approx([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 5.9])
+    run_.signals["q"][:] = np.nan
+    with pytest.raises(ReplayError, match="not finite at the first sample"):
+        export_html(run_, tmp_path / "nothing.html")
+
+
+def test_rates_must_be_positive(tmp_path):
+    for kwargs in ({"speed": 0.0}, {"fps": -1.0}, {"speed": float("nan")}):
+        with pytest.raises(RledError, match="must be a positive number"):
+            export_html(synthetic_run(duration=0.2), tmp_path / "x.html", **kwargs)
+    assert not (tmp_path / "x.html").exists()
 
 
 def test_export_of_a_20_s_run_stays_small(tmp_path):

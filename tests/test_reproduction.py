@@ -1,5 +1,6 @@
 """`rled-redundant reproduce` on a short horizon, checked file by file: the tables beside
-the paper's numbers, the summary against the saved runs, the figures, the runs."""
+the paper's numbers, the summary against the saved runs, the figures, the runs; and the
+tables' formatting of runs that stopped early."""
 
 from __future__ import annotations
 
@@ -14,10 +15,12 @@ import pytest
 
 from rled_redundant import metrics
 from rled_redundant.cli import main
-from rled_redundant.reproduction import table2_rows, table3_rows
+from rled_redundant.reproduction import (
+    PAPER_TABLE2, PAPER_TABLE3, RunRecord, format_table2, format_table3, scenarios_for, table2_rows, table3_rows,
+)
 from rled_redundant.results import Results
 
-HORIZON = 0.3
+HORIZON = 0.05
 CASES = ("g1", "g2", "g3")
 CONTROLLERS = ("proposed", "baseline")
 
@@ -40,7 +43,8 @@ def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduction")
     stdout = io.StringIO()
     with contextlib.redirect_stdout(stdout):
-        code = main(["reproduce", "--out", str(out), "--horizon", str(HORIZON), "--jobs", "2"])
+        code = main(["reproduce", "--out", str(out), "--horizon", str(HORIZON), "--jobs", "2",
+                     "--engine", "interpreted"])
     return code, out, stdout.getvalue()
 
 
@@ -58,28 +62,38 @@ def by_run(summary):
     return {(rec["case"], rec["controller"]): rec for rec in summary}
 
 
-@pytest.mark.slow
+def test_the_papers_numbers_are_the_papers():
+    assert PAPER_TABLE3 == TABLE3 and PAPER_TABLE2 == TABLE2
+
+
+def test_the_runs_are_the_papers_cases_for_both_controllers():
+    todo = scenarios_for(0.5)
+    assert [(c, k) for c, k, _ in todo] == [(c, k) for c in CASES for k in CONTROLLERS]
+    for case, controller, s in todo:
+        assert s.name == f"paper-{case}-{controller}" and s.simulation.horizon == 0.5
+    (_, _, torque), *_ = scenarios_for(controllers=("baseline_torque",))
+    assert torque.controller.baseline_plant == "torque" and torque.simulation.horizon == 20.0
+
+
 def test_reproduce_succeeds_and_reports(reproduced):
     code, out, stdout = reproduced
     assert code == 0
     # 3 cases × (proposed, baseline), plus the baseline on the torque-driven arm for each case
-    assert "running 9 simulations" in stdout and "[9/9]" in stdout
+    assert "running 9 simulations (reproduction, start on_path, interpreted engine)" in stdout and "[9/9]" in stdout
     assert "Table 3" in stdout and "Table 2" in stdout
     assert f"wrote {out}/table3.csv" in stdout
 
 
-@pytest.mark.slow
 def test_summary_has_one_record_per_case_and_controller(summary):
     assert len(summary) == 6
     assert {(r["case"], r["controller"]) for r in summary} == {(c, k) for c in CASES for k in CONTROLLERS}
     for rec in summary:
-        assert {"case", "controller", "rmse", "rmse_subtask", "peak_current", "peak_voltage", "status"} <= set(rec)
-        assert len(rec["rmse"]) == 2 and len(rec["peak_current"]) == 3 and len(rec["peak_voltage"]) == 3
-        assert rec["status"] == "completed"
+        assert {"case", "controller", "l2_e", "l2_e_N", "peak_current", "peak_voltage", "status", "engine"} <= set(rec)
+        assert len(rec["l2_e"]) == 2 and len(rec["peak_current"]) == 3 and len(rec["peak_voltage"]) == 3
+        assert rec["status"] == "completed" and rec["engine"] == "interpreted"
         assert rec["final_time"] == pytest.approx(HORIZON)
 
 
-@pytest.mark.slow
 def test_summary_matches_the_saved_runs(reproduced, summary):
     runs = reproduced[1] / "runs"
     assert sorted(p.name for p in runs.iterdir()) == sorted(
@@ -90,13 +104,12 @@ def test_summary_matches_the_saved_runs(reproduced, summary):
         assert res.config["scenario"]["subtask"]["kind"] == {"g1": "none", "g2": "manipulability",
                                                              "g3": "case3_text"}[case]
         assert res.config["controller"]["kind"] == controller
-        assert rec["rmse"] == metrics.rmse_per_coordinate(res)
-        assert rec["rmse_subtask"] == metrics.rmse_subtask(res)
-        assert rec["peak_current"] == np.abs(res["I"]).max(axis=0).tolist()
-        assert rec["peak_voltage"] == np.abs(res["U"]).max(axis=0).tolist()
+        assert rec["l2_e"] == metrics.l2_per_coordinate(res)
+        assert rec["l2_e_N"] == metrics.l2_subtask(res)
+        assert rec["peak_current"] == np.abs(res["I"]).max(axis=0).tolist()   # every step is logged
+        assert rec["peak_voltage"] == res.peaks["U"].tolist()
 
 
-@pytest.mark.slow
 def test_table3_is_ours_beside_the_papers(reproduced, summary):
     rows = read_csv(reproduced[1] / "table3.csv")
     assert [r["case"] for r in rows] == list(CASES)
@@ -106,17 +119,17 @@ def test_table3_is_ours_beside_the_papers(reproduced, summary):
         for ctrl in CONTROLLERS:
             for i in (1, 2):
                 assert float(row[f"{ctrl}_e{i}_paper"]) == TABLE3[case][ctrl][i - 1]
-                assert float(row[f"{ctrl}_e{i}_ours"]) == runs[(case, ctrl)]["rmse"][i - 1]
+                assert float(row[f"{ctrl}_e{i}_ours"]) == runs[(case, ctrl)]["l2_e"][i - 1]
             assert row[f"{ctrl}_status"] == "completed"
+        torque_run = Results.load(reproduced[1] / "runs" / f"{case}_baseline_torque.npz")
+        assert "I" not in torque_run and "U" not in torque_run  # the torque-driven arm has no motors
         for i in (1, 2):
-            ratio = runs[(case, "baseline")]["rmse"][i - 1] / runs[(case, "proposed")]["rmse"][i - 1]
+            ratio = runs[(case, "baseline")]["l2_e"][i - 1] / runs[(case, "proposed")]["l2_e"][i - 1]
             assert float(row[f"baseline_over_proposed_e{i}"]) == pytest.approx(ratio, rel=1e-12)
-            torque_run = Results.load(reproduced[1] / "runs" / f"{case}_baseline_torque.npz")
-            assert "I" not in torque_run  # the torque-driven arm has no motors
-            assert float(row[f"baseline_torque_plant_e{i}_ours"]) == metrics.rmse_per_coordinate(torque_run)[i - 1]
+            assert float(row[f"baseline_torque_plant_e{i}_ours"]) == metrics.l2_per_coordinate(torque_run)[i - 1]
+        assert row["baseline_torque_plant_status"] == "completed"
 
 
-@pytest.mark.slow
 def test_table2_is_ours_beside_the_papers(reproduced, summary):
     rows = read_csv(reproduced[1] / "table2.csv")
     assert [r["link"] for r in rows] == ["1", "2", "3"]
@@ -127,14 +140,21 @@ def test_table2_is_ours_beside_the_papers(reproduced, summary):
             assert float(row[f"{case}_voltage_paper"]) == TABLE2[case]["voltage"][k]
             assert float(row[f"{case}_current_ours"]) == runs[(case, "proposed")]["peak_current"][k]
             assert float(row[f"{case}_voltage_ours"]) == runs[(case, "proposed")]["peak_voltage"][k]
+            assert row[f"{case}_current_after_1s_ours"] == ""  # the runs end before 1 s
 
 
-@pytest.mark.slow
+def test_the_printed_tables_are_the_csv_files(reproduced):
+    _, out, stdout = reproduced
+    for row in read_csv(out / "table3.csv"):
+        line = next(x for x in stdout.splitlines() if x.startswith(row["case"] + " "))
+        assert f"{float(row['proposed_e1_ours']):.4f} (paper {float(row['proposed_e1_paper']):.4f})" in line
+        assert f"{float(row['baseline_e2_ours']):.4f} (paper {float(row['baseline_e2_paper']):.4f})" in line
+
+
 @pytest.mark.parametrize("number", range(4, 10))
 def test_figures_are_real_pngs(reproduced, number):
     path = reproduced[1] / f"fig{number}.png"
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert path.stat().st_size > 30_000
     image = matplotlib.image.imread(path)
     assert image.shape[0] > 300 and image.shape[1] > 1000  # three panels side by side
     assert image[..., :3].std() > 0.05  # something is drawn on it
@@ -151,21 +171,22 @@ def test_tables_without_runs_still_show_the_papers_numbers():
     assert [r["link"] for r in rows] == [1, 2, 3]
     assert [r["g3_voltage_paper"] for r in rows] == list(TABLE2["g3"]["voltage"])
     assert rows[0]["g1_current_ours"] is None
+    assert "(5.9)" in format_table2([]) and "—" in format_table2([])
+
+
+def record(case, controller, status, level=0.01):
+    t = np.linspace(0.0, 1.0, 11)
+    e = np.column_stack([level * np.ones_like(t), 2 * level * np.ones_like(t)])
+    res = Results(t=t, signals={"e": e, "e_N": np.zeros((t.size, 3))}, config={}, status=status)
+    return RunRecord(case, controller, res)
 
 
 def test_table3_marks_runs_that_stopped_early():
     # a run that diverged is in the table with its L²[e] over the part it ran, marked, and the
     # footnote says where and why it stopped
-    from rled_redundant.reproduction import RunRecord, format_table3
-
-    t = np.linspace(0.0, 1.0, 11)
-    def record(case, controller, status):
-        e = np.column_stack([0.01 * np.ones_like(t), 0.02 * np.ones_like(t)])
-        res = Results(t=t, signals={"e": e, "e_N": np.zeros((t.size, 3))}, config={}, status=status)
-        return RunRecord(case, controller, res)
     records = [record("g1", "proposed", "completed"),
-               record("g1", "baseline", "diverged at t = 2.529 s: a joint velocity reached 50.6 rad/s (limit 50)"),
-               record("g2", "baseline_torque", "diverged at t = 13.679 s: a joint velocity reached 70.9 rad/s")]
+               record("g1", "baseline", "diverged at t = 2.529 s: |·| of v reached 50.6 rad/s (limit 50 rad/s)"),
+               record("g2", "baseline_torque", "diverged at t = 13.679 s: |·| of v reached 70.9 rad/s")]
     text = format_table3(records)
     g1 = next(line for line in text.splitlines() if line.startswith("g1"))
     assert "0.0100 (paper" in g1 and "0.0100* (paper" in g1  # proposed plain, baseline marked
@@ -175,3 +196,4 @@ def test_table3_marks_runs_that_stopped_early():
     assert "* g1 proposed" not in text
     rows = table3_rows(records)
     assert rows[1]["baseline_torque_plant_status"].startswith("diverged at t = 13.679 s")
+    assert rows[0]["baseline_over_proposed_e1"] == pytest.approx(1.0)

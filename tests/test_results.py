@@ -1,28 +1,46 @@
-"""Results: saved and loaded without loss; clear errors for what is not there."""
+"""Results: saved and loaded without loss (samples, peaks, means, local errors, the final
+state, the configuration); a save that cannot leave a broken file; and a loader that refuses
+every file that is not a results file of the tool with a ResultsError saying what it is."""
 
 from __future__ import annotations
 
 import json
+import zipfile
 
 import numpy as np
 import pytest
 
-from rled_redundant.exceptions import RledError
-from rled_redundant.results import COMPLETED, Results
-from rled_redundant.scenario import run, paper_scenario
+from rled_redundant.exceptions import ResultsError, RledError
+from rled_redundant.results import COMPLETED, FORMAT, Results
+from rled_redundant.scenario import paper_scenario, run
+
+ENGINE = "interpreted"
 
 
 def assert_same(a: Results, b: Results) -> None:
-    assert a.t.dtype == b.t.dtype
     np.testing.assert_array_equal(a.t, b.t)
-    assert set(a.signals) == set(b.signals)
-    for name in a.signals:
-        assert a[name].dtype == b[name].dtype, name
-        assert a[name].shape == b[name].shape, name
-        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert a.t.dtype == b.t.dtype
+    for group in ("signals", "peaks", "means", "local_errors"):
+        mine, theirs = getattr(a, group), getattr(b, group)
+        assert set(mine) == set(theirs), group
+        for name in mine:
+            x, y = np.asarray(mine[name]), np.asarray(theirs[name])
+            assert x.dtype == y.dtype and x.shape == y.shape, (group, name)
+            np.testing.assert_array_equal(x, y, err_msg=f"{group}[{name}]")
+    np.testing.assert_array_equal(a.final_state, b.final_state)
     assert a.config == b.config
     assert a.status == b.status
     assert a.wall_time == b.wall_time
+
+
+@pytest.fixture(scope="module")
+def real_run():
+    return run(paper_scenario("g1").replace(**{"simulation.horizon": 0.02}), engine=ENGINE)
+
+
+@pytest.fixture(scope="module")
+def saved(real_run, tmp_path_factory):
+    return real_run.save(tmp_path_factory.mktemp("results") / "g1.npz")
 
 
 def test_round_trip_is_exact(tmp_path, rng):
@@ -33,43 +51,148 @@ def test_round_trip_is_exact(tmp_path, rng):
                  "count": np.arange(K), "W": rng.normal(size=(K, 5, 3)), "lyapunov": rng.normal(size=K),
                  "tiny": np.full((K, 2), 1e-300), "pi": np.full(K, np.pi)},
         config={"name": "x", "nested": {"a": [1, 2.5, None], "b": "ü"}, "flag": True, "value": 0.1 + 0.2},
-        status="diverged at t = 0.600 s: the task error reached 3 m (limit 2)",
+        status="diverged at t = 0.600 s: ‖·‖ of e reached 3 m (limit 2 m: simulation.max_task_error)",
         wall_time=1.234567890123,
+        peaks={"q": np.abs(rng.normal(size=3)), "rho": np.array(2.5), "controller.W": rng.normal(size=(5, 3))},
+        means={"q": rng.normal(size=3), "rho": np.array(-0.5)},
+        local_errors={"q": np.array([1e-12, 3e-11, 2e-13]), "controller.delta": np.array(0.0)},
+        final_state=rng.normal(size=11),
     )
     path = res.save(tmp_path / "deep" / "run.npz")
     assert path == tmp_path / "deep" / "run.npz" and path.is_file()
     again = Results.load(path)
     assert_same(res, again)
-    assert not again.completed
-    assert again.final_time == 0.6
+    assert not again.completed and again.final_time == 0.6
+    assert again.peaks["rho"].shape == () and again.peaks["controller.W"].shape == (5, 3)
 
 
-def test_save_adds_the_npz_suffix(tmp_path):
+def test_a_real_run_round_trips_with_everything_it_kept(real_run, saved):
+    assert real_run.status == COMPLETED
+    again = Results.load(saved)
+    assert_same(real_run, again)
+    # the configuration is plain JSON: what produced the run, all of it
+    assert json.loads(json.dumps(real_run.config)) == real_run.config
+    assert again.config["scenario"]["name"] == "paper-g1-proposed"
+    assert again.config["simulation"]["horizon"] == 0.02
+    assert again.config["controller"]["kind"] == "proposed" and again.config["engine"] == ENGINE
+    for name in ("t", "q", "v", "I", "I_d", "U", "tau", "z", "z_d", "e", "e_N", "r", "lyapunov"):
+        assert name in again
+    # the exact figures of the run: peaks of signals and state parts, means, local errors
+    assert {"U", "I_d", "e", "q", "I", "controller.W", "controller.zeta"} <= set(again.peaks)
+    assert {"U", "e", "rho"} <= set(again.means)
+    assert {"q", "v", "I", "controller.W1", "controller.delta"} <= set(again.local_errors)
+    np.testing.assert_array_equal(again.peaks["U"], np.abs(again["U"]).max(axis=0))  # every step is logged here
+    np.testing.assert_allclose(again.means["U"], again["U"].mean(axis=0), rtol=1e-12)
+    assert np.all(again.local_errors["q"] < 1e-6) and np.all(again.local_errors["q"] > 0.0)
+    assert again.final_state.size == 3 * 3 + 2 * 5 * 3 + 4 + 2 + 1 + 1 + 3   # q, q̇, I; Ŵ, Ŵ₁, φ̂, ψ̂, δ, δ₁, ζ
+    np.testing.assert_array_equal(again.final_state[:3], again["q"][-1])         # the last step is logged here
+
+
+def test_save_adds_the_npz_suffix_and_leaves_no_temporary_file(tmp_path):
     res = Results(t=np.zeros(1), signals={"q": np.zeros((1, 3))})
     path = res.save(tmp_path / "run")
     assert path.name == "run.npz" and path.is_file()
     assert Results.load(path).completed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.npz"]
+    res.status = "stopped at t = 0.000 s: by hand"
+    assert Results.load(res.save(path)).status == res.status  # an existing file is replaced
 
 
-def test_a_real_run_round_trips_with_its_configuration(tmp_path):
-    res = run(paper_scenario("g1").replace(**{"simulation.horizon": 0.02}))
-    assert res.status == COMPLETED
-    again = Results.load(res.save(tmp_path / "g1.npz"))
-    assert_same(res, again)
-    # the configuration is plain JSON: what produced the run, all of it
-    assert json.loads(json.dumps(res.config)) == res.config
-    assert again.config["scenario"]["name"] == "paper-g1-proposed"
-    assert again.config["simulation"]["horizon"] == 0.02
-    assert again.config["controller"]["kind"] == "proposed"
-    for name in ("t", "q", "v", "I", "I_d", "U", "tau", "z", "z_d", "e", "e_N", "r", "lyapunov"):
-        assert name in again
+def test_a_save_that_fails_leaves_the_old_file_whole(tmp_path, monkeypatch):
+    path = Results(t=np.zeros(2), signals={"q": np.zeros((2, 3))}).save(tmp_path / "run.npz")
+    before = path.read_bytes()
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez", broken)
+    with pytest.raises(OSError, match="disk full"):
+        Results(t=np.ones(3), signals={"q": np.ones((3, 3))}).save(path)
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.npz"]
 
 
-def test_loading_a_missing_file_says_which(tmp_path):
+def test_the_file_says_what_wrote_it(saved):
+    with np.load(saved, allow_pickle=False) as data:
+        meta = json.loads(str(data["meta"]))
+        assert meta["format"] == FORMAT and meta["status"] == COMPLETED
+        assert all(data[name].dtype != object for name in data.files)  # nothing to unpickle
+
+
+# ---- what is not a results file
+
+
+def bad_file(tmp_path, saved, kind):
+    path = tmp_path / f"{kind}.npz"
+    data = saved.read_bytes()
+    if kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    elif kind == "truncated by a few bytes":
+        path.write_bytes(data[:-10])
+    elif kind == "random bytes":
+        path.write_bytes(np.random.default_rng(1).bytes(5000))
+    elif kind == "damaged inside":
+        damaged = bytearray(data)
+        middle = len(damaged) // 2
+        damaged[middle:middle + 64] = bytes(64)
+        path.write_bytes(bytes(damaged))
+    elif kind == "another NumPy archive":
+        np.savez(path, a=np.arange(3), t=np.zeros(4))
+    elif kind == "a zip of other files":
+        with zipfile.ZipFile(path, "w") as z:
+            z.writestr("notes.txt", "hello")
+    elif kind == "a .npy array":
+        path = tmp_path / "array.npy"
+        np.save(path, np.arange(4))
+    elif kind == "metadata that is not JSON":
+        np.savez(path, meta=np.array("{not json"), t=np.zeros(2))
+    elif kind == "metadata without status":
+        np.savez(path, meta=np.array(json.dumps({"config": {}})), t=np.zeros(2))
+    return path
+
+
+@pytest.mark.parametrize("kind, match", [
+    ("empty", r"is not a results file of rled_redundant \(not an \.npz archive: empty\)"),
+    ("truncated", r"is not a results file of rled_redundant \(not an \.npz archive: truncated or another format\)"),
+    ("truncated by a few bytes", r"not an \.npz archive: truncated"),
+    ("random bytes", r"is not a results file of rled_redundant \(not an \.npz archive"),
+    ("a .npy array", r"is not a results file of rled_redundant"),
+    ("damaged inside", r"cannot be read as a results file .*Run the scenario again"),
+    ("another NumPy archive", r"is a NumPy archive but not a results file of rled_redundant \(no metadata\)"),
+    ("a zip of other files", r"not a results file of rled_redundant \(no metadata\)"),
+    ("metadata that is not JSON", r"cannot be read as a results file"),
+    ("metadata without status", r"its metadata is incomplete \(no config or status\)"),
+])
+def test_the_loader_refuses_what_is_not_a_results_file(tmp_path, saved, kind, match):
+    path = bad_file(tmp_path, saved, kind)
+    with pytest.raises(ResultsError, match=match) as info:
+        Results.load(path)
+    message = str(info.value)
+    assert str(path) in message and "pickle" not in message.lower()
+    assert isinstance(info.value, RledError)  # the command line reports it in one line
+
+
+@pytest.mark.parametrize("where", ["meta", "t"])
+def test_an_archive_of_pickled_objects_is_refused_without_suggesting_to_unpickle_it(tmp_path, where):
+    path = tmp_path / "objects.npz"
+    meta = np.array(json.dumps({"config": {}, "status": COMPLETED}))
+    arrays = {"meta": meta, "t": np.zeros(2)}
+    arrays[where] = np.array([{"a": 1}], dtype=object)
+    np.savez(path, **arrays)
+    with pytest.raises(ResultsError, match="not a results file") as info:
+        Results.load(path)
+    assert "pickle" not in str(info.value).replace(str(path), "<path>").lower()
+
+
+def test_loading_a_missing_file_or_a_folder_says_which(tmp_path):
     missing = tmp_path / "nope.npz"
     with pytest.raises(FileNotFoundError, match="Results file not found: .*nope.npz") as info:
         Results.load(missing)
-    assert isinstance(info.value, RledError)  # so the command line reports it instead of a traceback
+    assert isinstance(info.value, RledError)
+    with pytest.raises(ResultsError, match="is a folder; give the .npz file of a run inside it"):
+        Results.load(tmp_path)
 
 
 def test_a_missing_signal_lists_the_signals_there_are():

@@ -1,8 +1,11 @@
-"""Monte Carlo sweeps: reproducible draws, the table whatever the workers, faults, resume, Dask, CLI."""
+"""Monte Carlo sweeps: reproducible draws, the same table whatever the workers, faults,
+resume, Dask, the command line. Every run is tiny (0.05 s of the paper arm, 2–4 draws) and
+interpreted."""
 
 from __future__ import annotations
 
 import csv
+import importlib.util
 import io
 import math
 import os
@@ -11,14 +14,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rled_redundant import metrics
 from rled_redundant import sweep as sweep_module
 from rled_redundant.cli import main
-from rled_redundant.scenario import build, load_scenario
-from rled_redundant.sweep import CSV_NAME, PLOT_NAME, SweepError, build_draw, draw, read_csv, sweep
+from rled_redundant.controllers.proposed import lyapunov
+from rled_redundant.engine import simulate
+from rled_redundant.scenario import build, load_scenario, run
+from rled_redundant.sweep import CSV_NAME, METADATA_NAME, PLOT_NAME, SweepError, build_draw, draw, read_csv, sweep
 
 HORIZON = 0.05
 RUNS = 4
 SEED = 11
+ENGINE = "interpreted"
 
 
 def table(out: Path) -> list[list[str]]:
@@ -30,10 +37,24 @@ def table(out: Path) -> list[list[str]]:
     return rows
 
 
+def same(rows, columns):
+    return [repr([r[c] for c in columns if c != "wall_time"]) for r in rows]
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_scenario("paper")
+
+
+@pytest.fixture(scope="module")
+def model(paper):
+    return build(paper).true_model
+
+
 @pytest.fixture(scope="module")
 def serial(tmp_path_factory):
     out = tmp_path_factory.mktemp("serial")
-    return sweep("paper", RUNS, SEED, horizon=HORIZON, out=out, workers=1, progress=None), out
+    return sweep("paper", RUNS, SEED, horizon=HORIZON, out=out, workers=1, progress=None, engine=ENGINE), out
 
 
 def test_two_workers_give_the_same_table_and_write_whole_rows_as_runs_finish(serial, tmp_path):
@@ -46,12 +67,17 @@ def test_two_workers_give_the_same_table_and_write_whole_rows_as_runs_finish(ser
         assert all(len(rec) == len(lines[0].split(",")) for rec in csv.reader(io.StringIO(text)))
         seen.append((event.row["draw"], event.row["controller"]))
 
-    result = sweep("paper", RUNS, SEED, horizon=HORIZON, out=tmp_path, workers=2, progress=check)
+    result = sweep("paper", RUNS, SEED, horizon=HORIZON, out=tmp_path, workers=2, progress=check, engine=ENGINE)
     assert sorted(seen) == sorted((d, c) for d in range(RUNS) for c in ("proposed", "baseline"))
-    assert result.ran == 2 * RUNS and not result.missing
+    assert result.ran == 2 * RUNS and not result.missing and result.engine == ENGINE
     assert table(tmp_path) == table(serial[1])
-    assert (tmp_path / PLOT_NAME).stat().st_size > 0
-    pq = pytest.importorskip("pyarrow.parquet")
+    assert (tmp_path / PLOT_NAME).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert set(result.paths) >= {"csv", "plot", "metadata"}
+    if importlib.util.find_spec("pyarrow") is None:  # the parquet copy needs pyarrow (the [sweep] extra)
+        assert "parquet" not in result.paths and not (tmp_path / "sweep.parquet").exists()
+        return
+    import pyarrow.parquet as pq
+
     mine, theirs = pq.read_table(tmp_path / "sweep.parquet"), pq.read_table(serial[1] / "sweep.parquet")
     as_text = lambda t: {k: list(map(repr, v)) for k, v in t.drop(["wall_time"]).to_pydict().items()}  # noqa: E731
     assert as_text(mine) == as_text(theirs)  # repr: NaN equals NaN
@@ -60,76 +86,113 @@ def test_two_workers_give_the_same_table_and_write_whole_rows_as_runs_finish(ser
 def test_forkserver_workers_give_the_same_rows(serial, monkeypatch):
     # a parent with other threads (e.g. a Dask client) must not fork: its workers come from a forkserver
     monkeypatch.setattr(sweep_module.threading, "active_count", lambda: 2)
-    result = sweep("paper", 2, SEED, horizon=HORIZON, workers=2, progress=None)
-    same = lambda rows: [repr([r[c] for c in result.columns if c != "wall_time"]) for r in rows]  # noqa: E731
-    assert same(result.rows) == same(serial[0].rows[:4])
+    result = sweep("paper", 2, SEED, horizon=HORIZON, workers=2, progress=None, engine=ENGINE)
+    assert same(result.rows, result.columns) == same(serial[0].rows[:4], result.columns)
 
 
-def test_rows_hold_the_drawn_parameters_within_the_paper_ranges(serial):
-    result, _ = serial
+def test_rows_hold_the_drawn_parameters_within_the_paper_ranges(serial, paper, model):
+    result, out = serial
     rows = result.rows
-    assert [(r["draw"], r["controller"]) for r in rows] == [
-        (d, c) for d in range(RUNS) for c in ("proposed", "baseline")]
-    model = build(load_scenario("paper")).plant.model
+    assert [(r["draw"], r["controller"]) for r in rows] == [(d, c) for d in range(RUNS)
+                                                            for c in ("proposed", "baseline")]
+    assert result.columns[:3] == ["draw", "controller", "seed"] and result.columns[-1] == "status"
     for row in rows:
         assert row["status"] == "completed" and row["final_time"] == pytest.approx(HORIZON)
-        assert draw(load_scenario("paper").sweep, model, SEED, row["draw"]).columns() == {
-            k: row[k] for k in draw(load_scenario("paper").sweep, model, SEED, 0).columns()}
+        assert draw(paper.sweep, model, SEED, row["draw"]).columns() == {
+            k: row[k] for k in draw(paper.sweep, model, SEED, 0).columns()}
         for link in ("link1", "link2", "link3"):
             assert 0.8 <= row[f"mass_{link}"] <= 1.2 and 0.8 <= row[f"inertia_{link}"] <= 1.2
         assert 0.0 <= row["payload"] <= 2.0
         for name in ("inductance", "resistance", "torque_constant", "back_emf_constant"):
             assert all(0.9 <= row[f"{name}_{j}"] <= 1.1 for j in (1, 2, 3))
         assert 0.5 <= row["torque_disturbance"] <= 1.5 and 0.5 <= row["voltage_disturbance"] <= 1.5
-        metrics = ["rmse_1", "rmse_2", "rmse_subtask", *(f"peak_{s}_{j}" for s in ("current", "voltage")
-                                                        for j in (1, 2, 3))]
-        assert all(math.isfinite(row[k]) and row[k] >= 0 for k in metrics)
+        figures = ["l2_e_1", "l2_e_2", "l2_e_N", *(f"peak_{s}_{j}" for s in ("current", "voltage") for j in (1, 2, 3))]
+        assert all(math.isfinite(row[k]) and row[k] >= 0 for k in figures)
         assert math.isnan(row["peak_current_after_1s_1"])  # the runs end before 1 s
     assert len({r["payload"] for r in rows}) == RUNS  # both controllers of a draw meet the same plant
     assert result.survival() == {"proposed": (RUNS, RUNS), "baseline": (RUNS, RUNS)}
+    columns, again = read_csv(out / CSV_NAME)
+    assert columns == result.columns and same(again, columns) == same(rows, columns)  # the numbers as written
 
 
-def test_a_draw_depends_on_seed_and_index_only():
-    spec, model = load_scenario("paper").sweep, build(load_scenario("paper")).plant.model
+def test_a_row_is_the_run_of_its_draw(serial, paper):
+    """A row's figures are those of build_draw's setup simulated (what one looks at closely)."""
+    row = serial[0].rows[3]
+    setup, _ = build_draw(paper.replace(**{"simulation.horizon": HORIZON}), SEED, row["draw"], row["controller"])
+    results = simulate(setup.system, setup.scenario.simulation, config=setup.config, engine=ENGINE)
+    assert [row["l2_e_1"], row["l2_e_2"]] == metrics.l2_per_coordinate(results)
+    assert [row[f"peak_voltage_{j}"] for j in (1, 2, 3)] == metrics.peak(results, "U")
+    assert results.config["sweep_draw"]["draw"] == row["draw"] and results.config["sweep_draw"]["seed"] == SEED
+
+
+def test_a_draw_depends_on_seed_and_index_only(paper, model):
+    spec = paper.sweep
     assert draw(spec, model, 3, 5) == draw(spec, model, 3, 5)
     assert draw(spec, model, 3, 5).columns() != draw(spec, model, 4, 5).columns()
     assert draw(spec, model, 3, 5).columns() != draw(spec, model, 3, 6).columns()
+    with pytest.raises(SweepError, match="A draw index is >= 0"):
+        draw(spec, model, 3, -1)
 
 
-def test_the_truth_moves_and_the_controllers_knowledge_stays():
-    scenario = load_scenario("paper")
-    nominal = build(scenario)
-    setup, d = build_draw(scenario, SEED, 2, "proposed")
+def test_the_truth_moves_and_the_controllers_knowledge_stays(paper):
+    nominal = build(paper)
+    setup, d = build_draw(paper, SEED, 2, "proposed")
+    plant, base = setup.system.plant.values, nominal.system.plant.values
     assert setup.known_model.urdf_text == nominal.known_model.urdf_text
-    assert setup.plant.model.urdf_text != nominal.plant.model.urdf_text
-    np.testing.assert_allclose(setup.plant.motors.resistance,
-                               nominal.plant.motors.resistance * np.array(d.motors["resistance"]))
-    np.testing.assert_allclose(setup.plant.torque_disturbance.cosine,
-                               nominal.plant.torque_disturbance.cosine * d.torque_disturbance)
-    q = setup.x0[:3]
-    assert not np.allclose(setup.plant.model.mass_matrix(q), nominal.plant.model.mass_matrix(q))
-    np.testing.assert_array_equal(setup.x0, nominal.x0)  # the same start: the inertials move no kinematics
+    assert setup.true_model is plant.robot and plant.robot.urdf_text != base.robot.urdf_text
+    np.testing.assert_allclose(plant.motors.resistance, base.motors.resistance * np.array(d.motors["resistance"]))
+    np.testing.assert_allclose(plant.torque_disturbance.cosine, base.torque_disturbance.cosine * d.torque_disturbance)
+    np.testing.assert_allclose(plant.voltage_disturbance.sine, base.voltage_disturbance.sine * d.voltage_disturbance)
+    for name in ("inductance", "resistance", "torque_constant", "back_emf_constant"):   # the controller's motors
+        np.testing.assert_array_equal(getattr(setup.system.controller.values.motors, name),
+                                      getattr(nominal.system.controller.values.motors, name))
+    q = nominal.system.plant.initial.q
+    assert not np.allclose(plant.robot.mass_matrix(q), base.robot.mass_matrix(q))
+    for name in ("q", "v", "I"):  # the same start: the inertials move no kinematics
+        np.testing.assert_array_equal(getattr(setup.system.plant.initial, name),
+                                      getattr(nominal.system.plant.initial, name))
 
 
-def test_ranges_and_controllers_come_from_the_scenario_file(tmp_path):
-    text = (Path(sweep_module.__file__).parent / "scenarios" / "paper.toml").read_text()
-    text = text[: text.index("[sweep]")]  # paper.toml's own [sweep] (the defaults) is replaced
+def test_a_draws_lyapunov_function_is_that_of_its_plant(paper):
+    s = paper.replace(**{"simulation.horizon": HORIZON})
+    setup, _ = build_draw(s, SEED, 2, "proposed")
+    results = simulate(setup.system, s.simulation, config=setup.config, engine=ENGINE)
+    M = np.stack([setup.true_model.mass_matrix(q) for q in results["q"]])
+    E = lyapunov(results.signals, M, setup.system.plant.values.motors.inductance, s.controller.gains)
+    np.testing.assert_allclose(results["lyapunov"], E, rtol=1e-10)
+
+
+def test_ranges_and_controllers_come_from_the_scenario_file(tmp_path, paper, model):
     path = tmp_path / "narrow.toml"
-    path.write_text(text + '\n[sweep]\nmass = [1.0, 1.05]\npayload = 0.5\ncontrollers = ["baseline"]\n')
-    result = sweep(path, 2, SEED, horizon=HORIZON, workers=1, progress=None)
+    path.write_text('extends = "paper"\n[sweep]\nmass = [1.0, 1.05]\npayload = 0.5\ncontrollers = ["baseline"]\n')
+    result = sweep(path, 2, SEED, horizon=HORIZON, workers=1, progress=None, engine=ENGINE)
     assert [(r["draw"], r["controller"]) for r in result.rows] == [(0, "baseline"), (1, "baseline")]
     assert all(r["payload"] == 0.5 and 1.0 <= r["mass_link1"] <= 1.05 for r in result.rows)
     # the other ranges keep their values: a draw takes the same uniform numbers whatever the ranges
-    model = build(load_scenario("paper")).plant.model
-    assert result.rows[1]["resistance_2"] == draw(load_scenario("paper").sweep, model, SEED, 1).motors["resistance"][1]
+    assert result.rows[1]["resistance_2"] == draw(paper.sweep, model, SEED, 1).motors["resistance"][1]
+
+
+def test_a_scenario_with_a_law_of_its_own_next_to_it_sweeps(tmp_path, monkeypatch):
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "my_laws.py").write_text("def towards(q, v, known, p):\n    return -p.gain * q, -p.gain * v\n")
+    path = folder / "mine.toml"
+    path.write_text('extends = "paper"\n[subtask]\nkind = "my_laws.py:towards"\ngain = 0.5\n'
+                    '[sweep]\ncontrollers = ["proposed"]\n')
+    monkeypatch.chdir(tmp_path)  # not the scenario's folder
+    assert run(load_scenario(path).replace(**{"simulation.horizon": 0.002}), engine=ENGINE).completed  # it runs
+    result = sweep(path, 1, SEED, horizon=HORIZON, workers=1, progress=None, engine=ENGINE)
+    assert [r["status"] for r in result.rows] == ["completed"]
 
 
 def test_a_diverging_run_or_an_exception_is_a_row_and_the_sweep_goes_on(monkeypatch):
     scenario = load_scenario("paper").replace(**{"simulation.max_task_error": 1e-6})
-    result = sweep(scenario, 2, SEED, horizon=HORIZON, workers=1, progress=None)
+    result = sweep(scenario, 2, SEED, horizon=HORIZON, workers=1, progress=None, engine=ENGINE)
     assert len(result.rows) == 4
-    assert all(r["status"].startswith("diverged at t = ") and "task error" in r["status"] for r in result.rows)
+    assert all(r["status"].startswith("diverged at t = ") and "simulation.max_task_error" in r["status"]
+               for r in result.rows)
     assert all(r["final_time"] < HORIZON for r in result.rows)
+    assert result.survival() == {"proposed": (0, 2), "baseline": (0, 2)}
 
     real = sweep_module.simulate
 
@@ -139,57 +202,79 @@ def test_a_diverging_run_or_an_exception_is_a_row_and_the_sweep_goes_on(monkeypa
         return real(*args, config=config, **kwargs)
 
     monkeypatch.setattr(sweep_module, "simulate", flaky)
-    rows = sweep("paper", 3, SEED, horizon=HORIZON, workers=1, progress=None).rows
+    rows = sweep("paper", 3, SEED, horizon=HORIZON, workers=1, progress=None, engine=ENGINE).rows
     assert [r["status"] for r in rows if r["draw"] == 1] == ["error: RuntimeError: boom, second line"] * 2
     assert all(r["status"] == "completed" for r in rows if r["draw"] != 1)
-    assert all(math.isnan(r["rmse_1"]) and r["payload"] > 0 for r in rows if r["draw"] == 1)
+    assert all(math.isnan(r["l2_e_1"]) and r["payload"] > 0 for r in rows if r["draw"] == 1)
 
 
 def test_a_lost_worker_is_retried_and_a_run_that_always_kills_one_is_reported(serial, tmp_path, monkeypatch):
     monkeypatch.setattr(sweep_module.threading, "active_count", lambda: 1)  # fork: the workers see the patch
     real, marker = sweep_module.run_draw, tmp_path / "died"
 
-    def dies_once(scenario, seed, index, controller):
+    def dies_once(scenario, seed, index, controller, engine):
         if (index, controller) == (1, "baseline") and not marker.exists():
             marker.touch()
             os._exit(1)
-        return real(scenario, seed, index, controller)
+        return real(scenario, seed, index, controller, engine)
 
     monkeypatch.setattr(sweep_module, "run_draw", dies_once)
-    result = sweep("paper", 2, SEED, horizon=HORIZON, workers=2, progress=None)
+    result = sweep("paper", 2, SEED, horizon=HORIZON, workers=2, progress=None, engine=ENGINE)
     assert marker.exists() and not result.missing
-    same = lambda rows: [repr([r[c] for c in result.columns if c != "wall_time"]) for r in rows]  # noqa: E731
-    assert same(result.rows) == same(serial[0].rows[:4])
+    assert same(result.rows, result.columns) == same(serial[0].rows[:4], result.columns)
 
-    def always_dies(scenario, seed, index, controller):
+    def always_dies(scenario, seed, index, controller, engine):
         if (index, controller) == (1, "baseline"):
             os._exit(1)
-        return real(scenario, seed, index, controller)
+        return real(scenario, seed, index, controller, engine)
 
     monkeypatch.setattr(sweep_module, "run_draw", always_dies)
-    result = sweep("paper", 2, SEED, horizon=HORIZON, workers=2, out=tmp_path / "out", progress=None)
+    result = sweep("paper", 2, SEED, horizon=HORIZON, workers=2, out=tmp_path / "out", progress=None, engine=ENGINE)
     assert (1, "baseline") in result.missing and len(result.rows) + len(result.missing) == 4
     assert "BrokenProcessPool" in result.missing_reason
     assert len(read_csv(tmp_path / "out" / CSV_NAME)[1]) == len(result.rows)
 
 
 def test_resume_runs_only_what_is_missing_and_gives_the_uninterrupted_table(serial, tmp_path):
-    first = sweep("paper", 2, SEED, horizon=HORIZON, out=tmp_path, workers=2, progress=None)
+    first = sweep("paper", 2, SEED, horizon=HORIZON, out=tmp_path, workers=2, progress=None, engine=ENGINE)
     assert first.ran == 4
-    with pytest.raises(SweepError, match="resume"):
-        sweep("paper", 4, SEED, horizon=HORIZON, out=tmp_path, progress=None)
-    with pytest.raises(SweepError, match="seed"):
-        sweep("paper", 4, SEED + 1, horizon=HORIZON, out=tmp_path, resume=True, progress=None)
+    with pytest.raises(SweepError, match="exists: pass resume=True"):
+        sweep("paper", 4, SEED, horizon=HORIZON, out=tmp_path, progress=None, engine=ENGINE)
+    with pytest.raises(SweepError, match="another seed"):
+        sweep("paper", 4, SEED + 1, horizon=HORIZON, out=tmp_path, resume=True, progress=None, engine=ENGINE)
+    with pytest.raises(SweepError, match="another horizon"):
+        sweep("paper", 4, SEED, horizon=2 * HORIZON, out=tmp_path, resume=True, progress=None, engine=ENGINE)
     with (tmp_path / CSV_NAME).open("a") as fh:  # an interruption in the middle of a line
         fh.write("2,proposed,11,1.0")
     ran = []
-    result = sweep("paper", RUNS, SEED, horizon=HORIZON, out=tmp_path, workers=2, resume=True,
+    result = sweep("paper", RUNS, SEED, horizon=HORIZON, out=tmp_path, workers=2, resume=True, engine=ENGINE,
                    progress=lambda e: ran.append((e.row["draw"], e.row["controller"])))
     assert sorted(ran) == [(2, "baseline"), (2, "proposed"), (3, "baseline"), (3, "proposed")]
     assert result.ran == 4 and len(result.rows) == 2 * RUNS
     assert table(tmp_path) == table(serial[1])
     columns, rows = read_csv(tmp_path / CSV_NAME)
     assert columns == result.columns and len(rows) == 2 * RUNS
+    assert '"engine": "interpreted"' in (tmp_path / METADATA_NAME).read_text()
+    with pytest.raises(SweepError, match="resume needs the folder"):
+        sweep("paper", 1, SEED, horizon=HORIZON, resume=True, progress=None, engine=ENGINE)
+
+
+def test_read_csv_drops_a_cut_line_and_rows_of_the_wrong_width(tmp_path):
+    path = tmp_path / CSV_NAME
+    path.write_text("draw,controller,seed,l2_e_1,status\n0,proposed,1,0.5,completed\n1,baseline,1,nan,error: x\n"
+                    "2,proposed,1\n3,baseline,1,0.25,comp")
+    columns, rows = read_csv(path)
+    assert columns == ["draw", "controller", "seed", "l2_e_1", "status"]
+    assert [r["draw"] for r in rows] == [0, 1]
+    assert rows[0] == {"draw": 0, "controller": "proposed", "seed": 1, "l2_e_1": 0.5, "status": "completed"}
+    assert math.isnan(rows[1]["l2_e_1"])
+
+
+def test_bad_arguments_are_refused_before_any_run(tmp_path):
+    with pytest.raises(SweepError, match="runs is the number of draws"):
+        sweep("paper", -1, SEED, progress=None, engine=ENGINE)
+    with pytest.raises(SweepError, match="engine = 'fast'"):
+        sweep("paper", 1, SEED, horizon=HORIZON, progress=None, engine="fast")
 
 
 def test_a_dask_cluster_gives_the_same_table(serial, tmp_path):
@@ -197,7 +282,7 @@ def test_a_dask_cluster_gives_the_same_table(serial, tmp_path):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         result = sweep("paper", RUNS, SEED, horizon=HORIZON, out=tmp_path, scheduler=cluster.scheduler_address,
-                       progress=None)
+                       progress=None, engine=ENGINE)
     assert result.ran == 2 * RUNS and not result.missing
     assert table(tmp_path) == table(serial[1])
 
@@ -205,15 +290,23 @@ def test_a_dask_cluster_gives_the_same_table(serial, tmp_path):
 def test_an_unreachable_scheduler_is_a_clear_error(monkeypatch):
     pytest.importorskip("distributed")
     monkeypatch.setattr(sweep_module, "_CONNECT_TIMEOUT", 1.0)
-    with pytest.raises(SweepError, match="Dask scheduler"):
-        sweep("paper", 1, SEED, horizon=HORIZON, scheduler="tcp://127.0.0.1:1", progress=None)
+    with pytest.raises(SweepError, match="Cannot reach the Dask scheduler at 'tcp://127.0.0.1:1'"):
+        sweep("paper", 1, SEED, horizon=HORIZON, scheduler="tcp://127.0.0.1:1", progress=None, engine=ENGINE)
 
 
 def test_cli_sweep_writes_the_table_and_the_plot(tmp_path, capsys):
     out = tmp_path / "sweep"
-    assert main(["sweep", "paper", "--runs", "2", "--seed", "1", "--horizon", "0.05", "--out", str(out)]) == 0
+    args = ["sweep", "paper", "--runs", "2", "--seed", "1", "--horizon", str(HORIZON), "--out", str(out),
+            "--engine", ENGINE, "--workers", "2", "--quiet"]
+    assert main(args) == 0
     columns, rows = read_csv(out / CSV_NAME)
     assert len(rows) == 4 and {r["controller"] for r in rows} == {"proposed", "baseline"}
     assert (out / PLOT_NAME).stat().st_size > 0
-    assert "proposed: 2/2 runs completed" in capsys.readouterr().out
-    assert main(["sweep", "paper", "--runs", "2", "--seed", "1", "--out", str(out)]) == 2  # exists, no --resume
+    printed = capsys.readouterr().out
+    assert "proposed: 2/2 runs completed" in printed and "interpreted engine" in printed
+    assert main(args) == 2  # the table exists, no --resume
+    assert "exists: pass resume=True (--resume)" in capsys.readouterr().err
+    assert main([*args, "--resume"]) == 0
+    assert "ran 0 runs" in capsys.readouterr().out
+    assert main(["sweep", "paper", "--runs", "-1", "--seed", "1"]) == 2
+    assert "--runs -1: give the number of draws" in capsys.readouterr().err

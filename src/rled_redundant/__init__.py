@@ -1,20 +1,22 @@
 """rled_redundant: rigid-link electrically driven redundant arms on Pinocchio.
 
-The public API in one place; each name lives in the module of its concept.
+The public API in one place; each name lives in the module of its concept. Importing the
+package starts nothing (no compiler, no background process).
 """
 
 from .exceptions import (
-    FrameNotFoundError, MalformedUrdfError, ParameterError, RledError, RobotModelError,
-    ScenarioError, SimulationDiverged, SingularConfigurationError, StateSizeError,
-    UnsupportedRobotError, UrdfNotFoundError,
+    CompileError, FrameNotFoundError, MalformedUrdfError, ParameterError, ResultsError, RledError, RobotModelError,
+    ScenarioError, SimulationDiverged, SingularConfigurationError, StateSizeError, UnsupportedRobotError,
+    UrdfNotFoundError,
 )
-from .model import GRAVITY_ALONG_AXES, GRAVITY_IN_PLANE, InertialPerturbation, RobotModel, TaskKind
-from .motors import MotorParameters
-from .plant import PAPER_TORQUE_DISTURBANCE, Disturbance, Friction, FrictionKind, RLEDPlant
+from .model import GRAVITY_ALONG_AXES, GRAVITY_IN_PLANE, InertialPerturbation, KnownTerms, RobotModel, TaskKind
 from .urdf import PAPER_3R, PLANAR_4R, PlanarArmSpec, planar_arm_urdf
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
-from . import ahead as _ahead
-
-_ahead.activate()  # the laws `rled-redundant compile` compiled ahead of time, if any (rled_redundant.ahead)
+__all__ = [
+    "CompileError", "FrameNotFoundError", "MalformedUrdfError", "ParameterError", "ResultsError", "RledError",
+    "RobotModelError", "ScenarioError", "SimulationDiverged", "SingularConfigurationError", "StateSizeError",
+    "UnsupportedRobotError", "UrdfNotFoundError", "GRAVITY_ALONG_AXES", "GRAVITY_IN_PLANE", "InertialPerturbation",
+    "KnownTerms", "RobotModel", "TaskKind", "PAPER_3R", "PLANAR_4R", "PlanarArmSpec", "planar_arm_urdf",
+]

@@ -55,3 +55,11 @@ class SimulationDiverged(RledError):
 
 class ResultsNotFoundError(RledError, FileNotFoundError):
     """A results file to load does not exist."""
+
+
+class ResultsError(RledError, ValueError):
+    """A file given as results is not a results file of rled_redundant, or is damaged."""
+
+
+class CompileError(RledError):
+    """The compiled form of a configuration cannot be made or loaded (the interpreted path still runs)."""

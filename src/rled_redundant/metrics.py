@@ -1,4 +1,10 @@
-"""Metrics: pure functions of :class:`~rled_redundant.results.Results`."""
+"""Metrics: pure functions of :class:`~rled_redundant.results.Results`.
+
+The paper's measure of tracking is ``L²[e]`` of eq. 50, the RMS of the error over the run,
+per task coordinate (Table 3's ``L²[e(1)]``, ``L²[e(2)]``); it is called L²[e] everywhere
+here. Peaks are exact (every step, whatever ``log_every`` is) over the whole run, and from the
+logged samples after a given time.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +12,7 @@ import numpy as np
 
 from .results import Results
 
-__all__ = ["l2_norm", "rmse_per_coordinate", "rmse_subtask", "peak_abs", "summary"]
+__all__ = ["l2_norm", "l2_per_coordinate", "l2_subtask", "peak", "summary"]
 
 
 def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
@@ -15,6 +21,8 @@ def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
 
 def l2_norm(signal: np.ndarray, t: np.ndarray, t0: float | None = None, tf: float | None = None) -> float:
     """Eq. 50: ``L²[s] = sqrt( 1/(t_f − t_0) ∫ ‖s(t)‖² dt )`` by the trapezoidal rule."""
+    if t.size == 0:
+        return float("nan")
     t0 = t[0] if t0 is None else t0
     tf = t[-1] if tf is None else tf
     keep = (t >= t0 - 1e-12) & (t <= tf + 1e-12)
@@ -25,19 +33,22 @@ def l2_norm(signal: np.ndarray, t: np.ndarray, t0: float | None = None, tf: floa
     return float(np.sqrt(_trapezoid(sq, tt) / (tt[-1] - tt[0])))
 
 
-def rmse_per_coordinate(results: Results, t0: float | None = None, signal: str = "e") -> list[float]:
-    """Eq. 50 for each task coordinate of e (Table 3's L²[e(1)], L²[e(2)])."""
+def l2_per_coordinate(results: Results, t0: float | None = None, signal: str = "e") -> list[float]:
+    """Eq. 50 for each task coordinate of e (Table 3's L²[e(1)], L²[e(2)]) [m, rad], from ``t0``."""
     e = results[signal]
     return [l2_norm(e[:, i], results.t, t0) for i in range(e.shape[1])]
 
 
-def rmse_subtask(results: Results, t0: float | None = None) -> float:
-    """Eq. 50 of the subtask error e_N (eq. 12)."""
-    return l2_norm(results["e_N"], results.t, t0)
+def l2_subtask(results: Results, t0: float | None = None) -> float:
+    """Eq. 50 of the subtask error e_N (eq. 12) [rad/s]."""
+    return l2_norm(results["e_N"], results.t, t0) if "e_N" in results else float("nan")
 
 
-def peak_abs(results: Results, signal: str, t0: float | None = None) -> list[float]:
-    """Peak |s_i| per joint (Table 2's peak currents and voltages), from ``t0`` on."""
+def peak(results: Results, signal: str, t0: float | None = None) -> list[float]:
+    """Peak |s_i| per joint (Table 2's peak currents and voltages): over every step of the run
+    (exact), or from the logged samples at and after ``t0``."""
+    if t0 is None and signal in results.peaks:
+        return np.atleast_1d(results.peaks[signal]).tolist()
     if signal not in results:
         return []
     values = results[signal]
@@ -45,17 +56,23 @@ def peak_abs(results: Results, signal: str, t0: float | None = None) -> list[flo
         values = values[results.t >= t0 - 1e-12]
     if values.shape[0] == 0:
         return []
-    return np.max(np.abs(values), axis=0).tolist()
+    return np.atleast_1d(np.max(np.abs(values), axis=0)).tolist()
 
 
 def summary(results: Results) -> dict:
+    """The figures a user reads of a run, as plain data (the CLI's ``--json``)."""
+    current = "I" if "I" in results else None
     return {
-        "rmse": rmse_per_coordinate(results),
-        "rmse_subtask": rmse_subtask(results),
-        "peak_current": peak_abs(results, "I"),
-        "peak_voltage": peak_abs(results, "U"),
-        "peak_current_after_1s": peak_abs(results, "I", 1.0),
-        "peak_voltage_after_1s": peak_abs(results, "U", 1.0),
+        "l2_e": l2_per_coordinate(results),
+        "l2_e_after_1s": l2_per_coordinate(results, 1.0) if results.final_time > 1.0 else [],
+        "l2_e_N": l2_subtask(results),
+        "peak_current": peak(results, current) if current else [],
+        "peak_voltage": peak(results, "U") if "U" in results else [],
+        "peak_current_after_1s": peak(results, current, 1.0) if current else [],
+        "peak_voltage_after_1s": peak(results, "U", 1.0) if "U" in results else [],
+        "peak_torque": peak(results, "tau"),
         "status": results.status,
         "final_time": results.final_time,
+        "wall_time": results.wall_time,
+        "engine": results.config.get("engine", ""),
     }

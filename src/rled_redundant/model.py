@@ -14,18 +14,14 @@ parameters (:class:`InertialPerturbation`), built by Pinocchio in the same way
 from __future__ import annotations
 
 import enum
-import functools
-import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
 import pinocchio as pin
 
-from ._numba import law
-from ._products import cross_into, dot, mm, mv
 from .exceptions import (
     FrameNotFoundError,
     MalformedUrdfError,
@@ -34,6 +30,7 @@ from .exceptions import (
     StateSizeError,
     UnsupportedRobotError,
 )
+from .schema import NONNEGATIVE, POSITIVE, Parameters, numbers, param
 from .urdf import resolve_robot
 
 __all__ = [
@@ -42,7 +39,10 @@ __all__ = [
     "GRAVITY_ALONG_AXES",
     "InertialPerturbation",
     "ModelTerms",
+    "KnownTerms",
     "RobotModel",
+    "known_terms",
+    "forward_dynamics",
     "SINGULAR_TOLERANCE",
 ]
 
@@ -81,36 +81,32 @@ class TaskKind(enum.Enum):
 
 
 @dataclass(frozen=True, kw_only=True)
-class InertialPerturbation:
-    """How a known model's inertial parameters differ from the true ones.
+class InertialPerturbation(Parameters):
+    """How a known model's inertial parameters differ from the true ones (the ``[known_model]``
+    table). A single factor leaves the payload link alone (see ``payload_mass``); a mapping
+    that names the payload link scales it too. The payload is a point mass at its link's
+    origin in the known model."""
 
-    Attributes:
-        mass_scale: factor on every link mass, or ``{link_name: factor}`` (others 1) [-].
-            A single factor leaves the payload link alone (see ``payload_mass``); a
-            mapping that names the payload link scales it too.
-        inertia_scale: factor on every link's rotational inertia about its centre of
-            mass, or ``{link_name: factor}``, with the same rule for the payload link [-].
-        payload_link: link that carries the payload; ``None`` means the link of the tip frame.
-        payload_mass: the payload mass the known model assumes [kg]; ``None`` keeps the
-            URDF's, ``0.0`` removes it. The payload is a point mass at its link's origin
-            in the known model.
-    """
-
-    mass_scale: float | Mapping[str, float] = 1.0
-    inertia_scale: float | Mapping[str, float] = 1.0
-    payload_link: str | None = None
-    payload_mass: float | None = None
+    mass_scale: float | Mapping[str, float] = param(1.0, shape=None,
+                                                   doc="factor on every link mass, or {link = factor} (others 1)")
+    inertia_scale: float | Mapping[str, float] = param(
+        1.0, shape=None, doc="factor on every link's rotational inertia about its centre of mass, or {link = factor}")
+    payload_link: str | None = param(None, shape=None, optional=True,
+                                     doc="the link that carries the payload (none: the link of the tip frame)")
+    payload_mass: float | None = param(None, unit="kg", optional=True, check=NONNEGATIVE,
+                                       doc="the payload mass the known model assumes (none: the URDF's, 0: none)")
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         for label in ("mass_scale", "inertia_scale"):
-            value = getattr(self, label)
-            factors = value.values() if isinstance(value, Mapping) else [value]
-            if any(not (float(f) > 0.0) for f in factors):
-                raise ParameterError(f"InertialPerturbation.{label} must be positive, got {value!r}.")
+            value, key = getattr(self, label), f"{self.key()}.{label}"
             if isinstance(value, Mapping):
-                object.__setattr__(self, label, dict(value))
-        if self.payload_mass is not None and self.payload_mass < 0.0:
-            raise ParameterError(f"InertialPerturbation.payload_mass must be >= 0 kg, got {self.payload_mass}.")
+                object.__setattr__(self, label, {str(link): numbers(f, f"{key}.{link}", check=POSITIVE, ndim=0)
+                                                 for link, f in value.items()})
+            else:
+                object.__setattr__(self, label, numbers(value, key, check=POSITIVE, ndim=0))
+        if self.payload_link is not None and not isinstance(self.payload_link, str):
+            raise ParameterError(f"{self.key()}.payload_link = {self.payload_link!r}: give the name of a link.")
 
     def scale_for(self, label: str, link: str) -> float:
         value = getattr(self, label)
@@ -208,12 +204,8 @@ class RobotModel:
         self._rows = self.task.rows
         self._zdim = min(self.m, 3)
         self._lower = np.tril_indices(self.n, -1)
-        self.identity = np.eye(self.n)
-        self.identity.setflags(write=False)
         self._has_gravity = _gravity_acts(self.model)
         self._crba_symmetric = _crba_is_symmetric(self.model)
-        self._no_gravity = np.zeros(self.n)
-        self._no_gravity.setflags(write=False)
         self.joint_names = [self.model.names[i] for i in range(1, self.model.njoints)]
         self.lower_limits = np.array(self.model.lowerPositionLimit, dtype=float)
         self.upper_limits = np.array(self.model.upperPositionLimit, dtype=float)
@@ -253,6 +245,18 @@ class RobotModel:
             allow_no_redundancy=allow_no_redundancy, source=str(urdf),
         )
 
+    @classmethod
+    def from_config(cls, robot: Mapping) -> "RobotModel":
+        """The model a run's ``config["robot"]`` describes: its URDF's text when the run kept it
+        (a file), else a shipped robot by name (:func:`~rled_redundant.scenario.build` writes it)."""
+        kwargs = {"tip_frame": robot["tip_frame"], "task": TaskKind(robot.get("task", "planar")),
+                  "gravity": robot.get("gravity", GRAVITY_IN_PLANE), "locked_joints": robot.get("locked_joints", ()),
+                  "allow_no_redundancy": True}
+        if robot.get("urdf_text"):
+            return cls(urdf_text=robot["urdf_text"], package_dirs=robot.get("package_dirs", ()),
+                       source=robot.get("source", robot.get("urdf", "<results>")), **kwargs)
+        return cls.from_urdf(robot["urdf"], **kwargs)
+
     def perturbed(self, perturbation: InertialPerturbation) -> "RobotModel":
         """The known model: the same URDF with ``perturbation`` applied, built by Pinocchio."""
         text = _perturb_urdf(self.urdf_text, perturbation, self.payload_link(perturbation))
@@ -291,52 +295,10 @@ class RobotModel:
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, *, dynamics: bool = True) -> ModelTerms:
         """Task kinematics and (optionally) the terms of eq. 6 at ``(q, q̇)``, in one pass."""
-        if dynamics:
-            M, C, G, J, Jdot, placement = self.task_and_dynamics(q, v)
-            G = G.copy() if G is self._no_gravity else G
-        else:
-            pin.computeJointJacobiansTimeVariation(self.model, self.data, q, v)
-            M = C = G = None
-            J, Jdot, placement = self._tip_jacobians()
-        return ModelTerms(z=placement.translation[: self._zdim].copy(), rotation=placement.rotation.copy(), J=J, Jdot=Jdot,
-                          M=M, C=C, G=G)
-
-    def task_and_dynamics(self, q: np.ndarray, v: np.ndarray) -> tuple:
-        """``(M, C, G, J, J̇, tip placement)`` at ``(q, q̇)``: :meth:`evaluate` without its
-        wrapper, for the simulation step. The arrays are new (G of an arm gravity cannot act
-        on is a read-only zero vector); read the tip position from the placement
-        (``placement.translation`` is a view into it: keep the placement alive)."""
-        M, C, G, J6, Jdot6, placement = self.frame_dynamics(q, v)
-        return M, C, G, J6[self._rows], Jdot6[self._rows], placement
-
-    def frame_dynamics(self, q: np.ndarray, v: np.ndarray) -> tuple:
-        """:meth:`task_and_dynamics` with the tip's whole 6-D LOCAL_WORLD_ALIGNED Jacobian and
-        its time variation, of which the task's J and J̇ are the first m rows."""
-        M, C, G, placement = self.dynamics_function()(q, v)
-        model, data, tip = self.model, self.data, self.tip_id
-        return M, C, G, _frame_jacobian(model, data, tip, _LWA), _frame_jacobian_rate(model, data, tip, _LWA), placement
-
-    def dynamics_function(self):
-        """A plain function ``(q, q̇) -> (M, C, G, tip placement)`` bound to this model and its
-        choices (gravity, Pinocchio's crba layout), for the simulation step (:func:`_dynamics_terms`):
-        the Pinocchio calls of :meth:`frame_dynamics` but the two frame Jacobians, which
-        :func:`frame_jacobians_lwa` computes from what it leaves in :meth:`kinematics_views`."""
-        return functools.partial(_dynamics_terms, self.model, self.data, self.tip_id, self._crba_symmetric,
-                                 self._lower, self._has_gravity, self._no_gravity)
-
-    @property
-    def constant_gravity(self) -> np.ndarray | None:
-        """G(q) when gravity can do no work on this arm (every joint axis parallel to it): the
-        read-only zeros :meth:`dynamics_function` returns for G; None when G depends on q."""
-        return None if self._has_gravity else self._no_gravity
-
-    def kinematics_views(self) -> tuple:
-        """``(J_w, J̇_w, v_lin, v_ang, p)``: views into Pinocchio's data, updated in place by each
-        call of :meth:`dynamics_function`'s function — the world joint Jacobians and their time
-        variation, the world velocity of the tip's joint and the tip position — for
-        :func:`frame_jacobians_lwa`."""
-        data, joint = self.data, self.model.frames[self.tip_id].parentJoint
-        return data.J, data.dJ, data.ov[joint].linear, data.ov[joint].angular, data.oMf[self.tip_id].translation
+        k = known_terms(self, np.asarray(q, dtype=float), np.asarray(v, dtype=float))
+        rows = self._rows
+        return ModelTerms(z=k.p[: self._zdim].copy(), rotation=k.R, J=k.J6[rows].copy(), Jdot=k.J6_dot[rows].copy(),
+                          M=k.M if dynamics else None, C=k.C if dynamics else None, G=k.G if dynamics else None)
 
     def _tip_jacobians(self):
         """J, J̇ of the task and the tip placement, from the joint Jacobians already in ``data``."""
@@ -363,34 +325,20 @@ class RobotModel:
     def jacobian_derivatives(
         self, q: np.ndarray, v: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(J, H, Ḣ)`` with ``H[:, :, k] = ∂J/∂q_k`` and ``Ḣ = dH/dt`` along ``q̇``.
+        """``(J, H, Ḣ)`` with ``H[k] = ∂J/∂q_k`` and ``Ḣ = dH/dt`` along ``q̇``, in closed form
+        (:func:`~rled_redundant.redundancy.jacobian_derivatives`)."""
+        from .redundancy import Chain, jacobian_derivatives
 
-        Closed form for a chain of revolute and prismatic joints, from the world joint
-        Jacobians Pinocchio computes (see :func:`chain_jacobian_derivatives`): with joint
-        axes ``a_j`` through points ``o_j``, a point ``x`` carried by the
-        bodies after a revolute joint ``k`` moves as ``∂x/∂q_k = a_k × (x − o_k)``, a
-        direction as ``a_k × x`` (a prismatic joint: ``a_k`` and 0). Differentiating the
-        Jacobian columns ``a_j × (p − o_j)`` (``a_j``) once more with these rules gives H;
-        the same rules in time (``ȧ_j = Σ_k ∂a_j/∂q_k q̇_k``, …) give Ḣ. Used for the
-        manipulability gradient of eq. 48 and its rate, with no finite differences.
-        """
-        model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        placement = pin.updateFramePlacement(model, data, self.tip_id)
-        return chain_jacobian_derivatives(data.J, placement.translation, np.asarray(v, dtype=float),
-                                          *self.chain_structure(), self._rows.stop)
+        pin.computeJointJacobians(self.model, self.data, q)
+        placement = pin.updateFramePlacement(self.model, self.data, self.tip_id)
+        return jacobian_derivatives(self.data.J.copy(), placement.translation.copy(), np.asarray(v, dtype=float),
+                                    Chain(*self.chain_structure()), self._rows.stop)
 
     def chain_structure(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(revolute, ancestor, in_support)`` for :func:`chain_jacobian_derivatives`: which
-        joints are revolute, ``ancestor[k, j]`` whether joint k moves joint j's frame, and
-        whether each joint moves the tip (as 0/1)."""
-        return self._revolute, self._strict_ancestor, self._in_support
-
-    def joint_jacobians(self) -> np.ndarray:
-        """The world-frame joint Jacobians (6×n) of the configuration of the last
-        :meth:`frame_dynamics` (or :meth:`evaluate`): a view into Pinocchio's data, which the
-        next call overwrites. :func:`chain_jacobian_derivatives` takes them."""
-        return self.data.J
+        """``(revolute, ancestor, in_support)`` as 0/1 floats (:class:`~rled_redundant.redundancy.Chain`):
+        which joints are revolute, ``ancestor[k, j]`` whether joint k moves joint j's frame, and
+        whether each joint moves the tip."""
+        return self._revolute.astype(float), self._strict_ancestor.astype(float), self._in_support.copy()
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         M = pin.crba(self.model, self.data, q)  # a new array
@@ -406,12 +354,7 @@ class RobotModel:
 
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """q̈ from eq. 6 with the given net joint torque (articulated-body algorithm)."""
-        return pin.aba(self.model, self.data, q, v, tau)
-
-    def forward_dynamics_function(self):
-        """:meth:`forward_dynamics` as a plain function ``(q, q̇, τ) -> q̈`` bound to this
-        model's data (no method lookup per call, for the simulation step)."""
-        return functools.partial(pin.aba, self.model, self.data)
+        return forward_dynamics(self, q, v, tau)
 
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
         return float(pin.computeKineticEnergy(self.model, self.data, q, v))
@@ -428,10 +371,7 @@ class RobotModel:
         the tip also takes that orientation (the 6-D frame Jacobian, the error
         ``[p* − p, log(R* Rᵀ)]``).
 
-        The steps are compiled arithmetic (:func:`damped_least_squares_step`), not NumPy's
-        BLAS and LAPACK, whose kernels (and rounding) depend on the processor: the start of a
-        run is the same to the bit on every machine (and so is the run, but for pose tasks,
-        whose orientation error is NumPy code)."""
+        """
         q = np.array(q0, dtype=float)
         target = np.asarray(z_target, dtype=float)
         R_target = None if rotation is None else np.ascontiguousarray(rotation, dtype=float)
@@ -441,13 +381,12 @@ class RobotModel:
                 J = self.jacobian(q)[: err.size]
             else:
                 tip = self.tip_placement(q)
-                err = np.concatenate([target[:3] - tip.translation,
-                                      pin.log3(mm(R_target, np.ascontiguousarray(tip.rotation.T)))])
+                err = np.concatenate([target[:3] - tip.translation, pin.log3(R_target @ tip.rotation.T)])
                 J = pin.computeFrameJacobian(self.model, self.data, q, self.tip_id, pin.LOCAL_WORLD_ALIGNED)
-            residual = math.sqrt(dot(err, err))
+            residual = float(np.linalg.norm(err))
             if residual < tol:
                 return q
-            q = q + damped_least_squares_step(np.ascontiguousarray(J), err, 1e-10)
+            q = q + J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(err.size), err)  # damped least squares
         raise ParameterError(
             f"Inverse kinematics did not reach z = {target}{'' if rotation is None else ' with the given orientation'} "
             f"from q0 = {q0} (residual {residual:.3g}): the point may be out of reach."
@@ -475,196 +414,50 @@ class RobotModel:
         )
 
 
-@law
-def frame_jacobians_lwa(Jw, dJw, joint_linear, joint_angular, p, in_support):
-    """``(J, J̇)`` of the tip frame in LOCAL_WORLD_ALIGNED (6×n), from the world joint Jacobians
-    ``Jw``, their time variation ``dJw``, the world velocity of the tip's joint and the tip
-    position ``p`` (:meth:`RobotModel.kinematics_views`): the columns of the joints that move
-    the tip (``in_support``), shifted to the tip,
+class KnownTerms(NamedTuple):
+    """The terms of eq. 6 and the tip's kinematics at ``(q, q̇)`` from one model — what the
+    engine gives the laws of the controller's known model (:func:`known_terms`)."""
 
-        J_v = Jw_v − p × Jw_ω,    J̇_v = (J̇w_v − p × J̇w_ω) − ṗ × Jw_ω,   ṗ = v_lin + v_ang × p,
-
-    with the angular rows as they are — the arithmetic, in its order, of Pinocchio's
-    getFrameJacobian and getFrameJacobianTimeVariation (tests/test_model.py checks them bit for
-    bit)."""
-    n = Jw.shape[1]
-    J, Jdot = np.zeros((6, n)), np.zeros((6, n))
-    pd0 = joint_linear[0] + (joint_angular[1] * p[2] - joint_angular[2] * p[1])
-    pd1 = joint_linear[1] + (joint_angular[2] * p[0] - joint_angular[0] * p[2])
-    pd2 = joint_linear[2] + (joint_angular[0] * p[1] - joint_angular[1] * p[0])
-    for j in range(n):
-        if in_support[j] == 0.0:
-            continue
-        a0, a1, a2 = Jw[3, j], Jw[4, j], Jw[5, j]
-        b0, b1, b2 = dJw[3, j], dJw[4, j], dJw[5, j]
-        J[0, j] = Jw[0, j] - (p[1] * a2 - p[2] * a1)
-        J[1, j] = Jw[1, j] - (p[2] * a0 - p[0] * a2)
-        J[2, j] = Jw[2, j] - (p[0] * a1 - p[1] * a0)
-        Jdot[0, j] = (dJw[0, j] - (p[1] * b2 - p[2] * b1)) - (pd1 * a2 - pd2 * a1)
-        Jdot[1, j] = (dJw[1, j] - (p[2] * b0 - p[0] * b2)) - (pd2 * a0 - pd0 * a2)
-        Jdot[2, j] = (dJw[2, j] - (p[0] * b1 - p[1] * b0)) - (pd0 * a1 - pd1 * a0)
-        J[3, j], J[4, j], J[5, j] = a0, a1, a2
-        Jdot[3, j], Jdot[4, j], Jdot[5, j] = b0, b1, b2
-    return J, Jdot
+    M: np.ndarray       # M(q), n×n [kg·m²]
+    C: np.ndarray       # C(q, q̇), the paper's V (eq. 6), n×n [kg·m²/s]
+    G: np.ndarray       # G(q), n [N·m]
+    J6: np.ndarray      # the tip's 6×n frame Jacobian, LOCAL_WORLD_ALIGNED (linear rows, then angular)
+    J6_dot: np.ndarray  # its time variation along q̇
+    p: np.ndarray       # the tip's position, 3 [m]
+    R: np.ndarray       # the tip's orientation, 3×3
+    Jw: np.ndarray      # the world joint Jacobians, 6×n (Pinocchio's data.J), for H = ∂J/∂q
 
 
-@law
-def chain_jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, revolute: np.ndarray,
-                               ancestor: np.ndarray, in_support: np.ndarray, rows: int):
-    """``(J, H, Ḣ)`` of :meth:`RobotModel.jacobian_derivatives`, first ``rows`` rows of the
-    6-D LOCAL_WORLD_ALIGNED versions, from the world joint Jacobians ``Jw`` (6×n, Pinocchio's
-    ``data.J``) and the tip position ``p``.
-
-    A revolute joint's column of ``Jw`` is ``(o × a, a)`` for its world axis ``a`` through
-    any point ``o`` of the axis; we take ``o = a × (o × a)``, the point nearest the world
-    origin (J and its derivatives do not depend on the choice). A prismatic joint's column
-    is ``(a, 0)``. ``D[j, k] = ∂(·)_j/∂q_k``; ``ancestor[k, j]``: joint k moves joint j's
-    frame; ``in_support[j]``: joint j moves the tip. (Cross products go into preallocated
-    rows, and the rows of the axes, points and their derivatives into a few stacked arrays:
-    a small array costs more to allocate than to compute.)
-    """
-    n = v.size
-    points = np.zeros((6, n, 3))  # a, o, the J_v columns Dp, and their rates ad, od, Dpd
-    a, o, Dp, ad, od, Dpd = points[0], points[1], points[2], points[3], points[4], points[5]
-    partials = np.zeros((4, n, n, 3))  # ∂a_j/∂q_k, ∂o_j/∂q_k and their rates
-    Da, Do, Dad, Dod = partials[0], partials[1], partials[2], partials[3]
-    vectors = np.zeros((5, 3))  # scratch 3-vectors
-    d, pd, rel, reld, h = vectors[0], vectors[1], vectors[2], vectors[3], vectors[4]
-    for j in range(n):
-        if revolute[j]:
-            a[j] = Jw[3:6, j]
-            cross_into(o[j], a[j], Jw[0:3, j])
-        else:
-            a[j] = Jw[0:3, j]
-    r = p - o  # p − o_j
-    # first derivatives of the axes, axis points and tip: ∂a_j/∂q_k = a_k × a_j, ∂x/∂q_k = a_k × (x − o_k)
-    for k in range(n):
-        if in_support[k]:
-            if revolute[k]:
-                cross_into(Dp[k], a[k], r[k])
-            else:
-                Dp[k] = a[k]
-        for j in range(n):
-            if ancestor[k, j]:
-                if revolute[k]:
-                    cross_into(Da[j, k], a[k], a[j])
-                    for x in range(3):
-                        d[x] = o[j, x] - o[k, x]
-                    cross_into(Do[j, k], a[k], d)
-                else:
-                    Do[j, k] = a[k]
-    # their time rates along q̇
-    for k in range(n):
-        for x in range(3):
-            pd[x] += Dp[k, x] * v[k]
-            for j in range(n):
-                ad[j, x] += Da[j, k, x] * v[k]
-                od[j, x] += Do[j, k, x] * v[k]
-    rd = pd - od  # d(p − o_j)/dt
-    for k in range(n):
-        if in_support[k]:
-            if revolute[k]:
-                cross_into(Dpd[k], ad[k], r[k])
-                cross_into(Dpd[k], a[k], rd[k], True)
-            else:
-                Dpd[k] = ad[k]
-        for j in range(n):
-            if ancestor[k, j]:
-                if revolute[k]:
-                    cross_into(Dad[j, k], ad[k], a[j])
-                    cross_into(Dad[j, k], a[k], ad[j], True)
-                    for x in range(3):
-                        d[x] = o[j, x] - o[k, x]
-                    cross_into(Dod[j, k], ad[k], d)
-                    for x in range(3):
-                        d[x] = od[j, x] - od[k, x]
-                    cross_into(Dod[j, k], a[k], d, True)
-                else:
-                    Dod[j, k] = ad[k]
-    # H[:, j, k] = ∂(column j of J)/∂q_k, columns a_j × (p − o_j) and a_j (revolute), a_j and 0 (prismatic)
-    H = np.zeros((6, n, n))
-    Hd = np.zeros((6, n, n))
-    J = np.zeros((6, n))
-    for j in range(n):
-        if not in_support[j]:
-            continue  # the column of a joint that does not move the tip is zero
-        for x in range(3):
-            J[x, j] = Dp[j, x]
-            if revolute[j]:
-                J[3 + x, j] = a[j, x]
-        for k in range(n):
-            if revolute[j]:
-                for x in range(3):
-                    rel[x] = Dp[k, x] - Do[j, k, x]  # ∂(p − o_j)/∂q_k
-                    reld[x] = Dpd[k, x] - Dod[j, k, x]
-                cross_into(h, Da[j, k], r[j])
-                cross_into(h, a[j], rel, True)
-                for x in range(3):
-                    H[x, j, k] = h[x]
-                    H[3 + x, j, k] = Da[j, k, x]
-                cross_into(h, Dad[j, k], r[j])
-                cross_into(h, Da[j, k], rd[j], True)
-                cross_into(h, ad[j], rel, True)
-                cross_into(h, a[j], reld, True)
-                for x in range(3):
-                    Hd[x, j, k] = h[x]
-                    Hd[3 + x, j, k] = Dad[j, k, x]
-            else:
-                for x in range(3):
-                    H[x, j, k] = Da[j, k, x]
-                    Hd[x, j, k] = Dad[j, k, x]
-    return J[:rows], H[:rows], Hd[:rows]
+_LWA = pin.LOCAL_WORLD_ALIGNED
 
 
-@law
-def damped_least_squares_step(J, err, damping):
-    """``Jᵀ (J Jᵀ + λ I)⁻¹ e``, the minimum-norm step of :meth:`RobotModel.inverse_kinematics`
-    (λ = ``damping``): J Jᵀ and the products as :mod:`~rled_redundant._products` rounds them,
-    the solve by Gaussian elimination with partial pivoting."""
-    m = err.size
-    A = mm(J, J.T)
-    b = err.copy()
-    for i in range(m):
-        A[i, i] += damping
-    for k in range(m):  # A = L U, b ← L⁻¹ b
-        pivot = k
-        for i in range(k + 1, m):
-            if abs(A[i, k]) > abs(A[pivot, k]):
-                pivot = i
-        if pivot != k:
-            for j in range(m):
-                A[k, j], A[pivot, j] = A[pivot, j], A[k, j]
-            b[k], b[pivot] = b[pivot], b[k]
-        for i in range(k + 1, m):
-            f = A[i, k] / A[k, k]
-            for j in range(k, m):
-                A[i, j] -= f * A[k, j]
-            b[i] -= f * b[k]
-    y = np.empty(m)  # U y = L⁻¹ b
-    for i in range(m - 1, -1, -1):
-        total = b[i]
-        for j in range(i + 1, m):
-            total -= A[i, j] * y[j]
-        y[i] = total / A[i, i]
-    return mv(J.T, y)
+def known_terms(robot: "RobotModel", q: np.ndarray, v: np.ndarray) -> KnownTerms:
+    """:class:`KnownTerms` of ``robot`` at ``(q, q̇)``: Pinocchio's crba, generalized gravity,
+    Coriolis matrix (which leaves the joint Jacobians and their rates in its data), the tip's
+    placement and its frame Jacobian with its time variation.
+
+    The engine's compiled path runs the same Pinocchio algorithms from compiled code
+    (:mod:`rled_redundant.accel`)."""
+    model, data, tip = robot.model, robot.data, robot.tip_id
+    M = pin.crba(model, data, q).copy()
+    if not robot._crba_symmetric:
+        M[robot._lower] = M.T[robot._lower]  # Pinocchio versions whose crba fills the upper triangle only
+    G = pin.computeGeneralizedGravity(model, data, q).copy() if robot._has_gravity else np.zeros(robot.n)
+    C = pin.computeCoriolisMatrix(model, data, q, v).copy()
+    placement = pin.updateFramePlacement(model, data, tip)
+    return KnownTerms(M=M, C=C, G=G, J6=pin.getFrameJacobian(model, data, tip, _LWA),
+                      J6_dot=pin.getFrameJacobianTimeVariation(model, data, tip, _LWA),
+                      p=placement.translation.copy(), R=placement.rotation.copy(), Jw=data.J.copy())
 
 
-# the Pinocchio calls of the simulation step, looked up once
-_crba, _gravity, _coriolis = pin.crba, pin.computeGeneralizedGravity, pin.computeCoriolisMatrix
-_frame_placement, _frame_jacobian = pin.updateFramePlacement, pin.getFrameJacobian
-_frame_jacobian_rate, _LWA = pin.getFrameJacobianTimeVariation, pin.LOCAL_WORLD_ALIGNED
+def forward_dynamics(robot: "RobotModel", q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """q̈ of eq. 6 for the net joint torque ``tau``: Pinocchio's articulated-body algorithm."""
+    return pin.aba(robot.model, robot.data, q, v, tau).copy()
 
 
-def _dynamics_terms(model, data, tip, crba_symmetric, lower, has_gravity, no_gravity, q, v):
-    """``(M, C, G, tip placement)`` at ``(q, q̇)`` (see :meth:`RobotModel.dynamics_function`)."""
-    M = _crba(model, data, q)
-    if not crba_symmetric:
-        M[lower] = M.T[lower]  # Pinocchio versions whose crba fills the upper triangle only
-    G = _gravity(model, data, q) if has_gravity else no_gravity
-    # computeCoriolisMatrix also fills the joint Jacobians and their time variation, with the
-    # arithmetic of computeJointJacobiansTimeVariation (tests/test_model.py checks it bit for bit)
-    C = _coriolis(model, data, q, v)
-    return M, C, G, _frame_placement(model, data, tip)
+def mass_matrix(robot: "RobotModel", q: np.ndarray) -> np.ndarray:
+    """M(q) by Pinocchio's crba, whole."""
+    return robot.mass_matrix(q)
 
 
 def _crba_is_symmetric(model: pin.Model) -> bool:

@@ -4,201 +4,129 @@
     τ = K_m I                              (eq. 10)
 
 with diagonal, positive ``L`` [H], ``R`` [Ω], ``K_m`` [N·m/A] and ``k_v`` [V·s/rad].
-Real drives have limits the paper ignores: an optional supply-voltage limit (the
-commanded voltage is clipped) and an optional current limit (the drive stops the
-current from growing past it). Both are off in the paper scenario; when on, every
-sample where one acts is recorded by the simulator.
+Real drives have limits the paper ignores: an optional supply-voltage limit (the commanded
+voltage is clipped) and an optional current limit (the drive stops the current from growing
+past it). Both are off in the paper scenario. The laws that use them are the plant's
+(:func:`rled_redundant.plant.rled_plant`); here are the parameters and the motors' sizing.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import Sequence
+import math
+from dataclasses import dataclass
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from ._numba import law
-from ._validation import vector
-from .exceptions import ParameterError, StateSizeError
+from .exceptions import ParameterError
+from .schema import NONNEGATIVE, POSITIVE, Parameters, numbers, param, sized
 
-__all__ = ["MotorParameters", "current_rate", "steady_state_voltage", "apply_voltage_limit", "armature_current_rate",
-           "static_voltage"]
+__all__ = ["MotorSpec", "Motors", "motor_values", "known_motor_values", "sized_from_limits", "current_rate",
+           "static_voltage", "KNOWN_SCALE_KEYS"]
+
+KNOWN_SCALE_KEYS = ("inductance", "resistance", "torque_constant", "back_emf_constant")
 
 
-@dataclass(frozen=True, kw_only=True, eq=False)
-class MotorParameters:
-    """Per-joint DC motor constants (the diagonals of eq. 9's matrices).
+class Motors(NamedTuple):
+    """The motor constants as the laws read them, one entry per motor (limits: inf when off)."""
 
-    Attributes:
-        inductance: armature inductance L [H].
-        resistance: armature resistance R [Ω].
-        torque_constant: K_m of eq. 10 [N·m/A].
-        back_emf_constant: k_v of eq. 9 [V·s/rad].
-        voltage_limit: supply limit |U| ≤ U_max per motor [V], or ``None`` (no limit).
-        current_limit: |I| ≤ I_max per motor [A], or ``None`` (no limit).
-    """
+    inductance: np.ndarray         # L [H]
+    resistance: np.ndarray         # R [Ω]
+    torque_constant: np.ndarray    # K_m [N·m/A]
+    back_emf_constant: np.ndarray  # k_v [V·s/rad]
+    voltage_limit: np.ndarray      # |U| ≤ U_max [V]
+    current_limit: np.ndarray      # |I| ≤ I_max [A]
 
-    inductance: np.ndarray
-    resistance: np.ndarray
-    torque_constant: np.ndarray
-    back_emf_constant: np.ndarray
-    voltage_limit: np.ndarray | None = None
-    current_limit: np.ndarray | None = None
+
+def current_rate(m: Motors, current: np.ndarray, joint_velocity: np.ndarray, voltage: np.ndarray,
+                 voltage_disturbance: np.ndarray) -> np.ndarray:
+    """İ from eq. 9: ``L İ = U − R I − k_v q̇ − K_d``."""
+    return (voltage - m.resistance * current - m.back_emf_constant * joint_velocity - voltage_disturbance) \
+        / m.inductance
+
+
+def static_voltage(m: Motors, current: np.ndarray, joint_velocity: np.ndarray) -> np.ndarray:
+    """``U = R I + k_v q̇``: eq. 9 in steady state (İ = 0, K_d = 0)."""
+    return m.resistance * current + m.back_emf_constant * joint_velocity
+
+
+@dataclass(frozen=True, kw_only=True)
+class MotorSpec(Parameters):
+    """The true motors, per joint or one value for all, or sized from the URDF's effort and
+    velocity limits (``size_from_urdf``; then the four constants are not used). The
+    controller's known motors are the true ones times the ``known_scale`` factors."""
+
+    inductance: float | tuple = param(5.0, shape=("n",), unit="H", doc="L of eq. 9", check=POSITIVE)
+    resistance: float | tuple = param(1.0, shape=("n",), unit="Ω", doc="R of eq. 9", check=POSITIVE)
+    torque_constant: float | tuple = param(2.0, shape=("n",), unit="N·m/A", doc="K_m of eq. 10", check=POSITIVE)
+    back_emf_constant: float | tuple = param(0.2, shape=("n",), unit="V·s/rad", doc="k_v of eq. 9",
+                                             check=NONNEGATIVE)
+    voltage_limit: float | tuple | None = param(None, shape=("n",), unit="V", optional=True, check=POSITIVE,
+                                                doc="the supply: |U| ≤ U_max (none: no limit)")
+    current_limit: float | tuple | None = param(None, shape=("n",), unit="A", optional=True, check=POSITIVE,
+                                                doc="the drive's current limit (none: no limit)")
+    size_from_urdf: bool = param(False, shape=None, doc="size the motors from the URDF's effort and velocity limits")
+    supply_voltage: float = param(48.0, unit="V", doc="U_s, for sizing", check=POSITIVE)
+    peak_current: float = param(10.0, unit="A", doc="I_p, for sizing", check=POSITIVE)
+    electrical_time_constant: float = param(0.002, unit="s", doc="T_e = L/R, for sizing", check=POSITIVE)
+    known_scale: dict = param({}, shape=None, doc="factors on L, R, K_m, k_v that make the controller's motor model")
 
     def __post_init__(self) -> None:
-        n = np.size(self.inductance) if np.ndim(self.inductance) else None
-        if n is None:
-            for other in (self.resistance, self.torque_constant, self.back_emf_constant):
-                if np.ndim(other):
-                    n = np.size(other)
-                    break
-        if n is None:
-            raise ParameterError(
-                "MotorParameters: give at least one parameter as a vector (one entry per motor), "
-                "or build it with MotorParameters.uniform(n, ...)."
-            )
-        for label, physical in (
-            ("inductance", "inductance L [H]"),
-            ("resistance", "resistance R [Ω]"),
-            ("torque_constant", "torque constant K_m [N·m/A]"),
-        ):
-            arr = vector(getattr(self, label), n, f"MotorParameters.{label}", "motor")
-            if np.any(~(arr > 0.0)):
-                raise ParameterError(
-                    f"Every motor {physical} must be positive, got {arr.tolist()}; "
-                    f"eq. 9 needs a positive definite diagonal matrix."
-                )
-            object.__setattr__(self, label, arr)
-        kv = vector(self.back_emf_constant, n, "MotorParameters.back_emf_constant", "motor")
-        if np.any(kv < 0.0) or not np.all(np.isfinite(kv)):
-            raise ParameterError(f"Every back-EMF constant k_v [V·s/rad] must be >= 0, got {kv.tolist()}.")
-        object.__setattr__(self, "back_emf_constant", kv)
-        for label in ("voltage_limit", "current_limit"):
-            value = getattr(self, label)
-            if value is not None:
-                arr = vector(value, n, f"MotorParameters.{label}", "motor")
-                if np.any(~(arr > 0.0)):
-                    raise ParameterError(f"MotorParameters.{label} must be positive (or None), got {arr.tolist()}.")
-                object.__setattr__(self, label, arr)
-
-    @classmethod
-    def uniform(
-        cls,
-        n: int,
-        *,
-        inductance: float,
-        resistance: float,
-        torque_constant: float,
-        back_emf_constant: float,
-        voltage_limit: float | None = None,
-        current_limit: float | None = None,
-    ) -> "MotorParameters":
-        """``n`` identical motors."""
-        full = lambda x: None if x is None else np.full(n, float(x))  # noqa: E731
-        return cls(
-            inductance=full(inductance), resistance=full(resistance),
-            torque_constant=full(torque_constant), back_emf_constant=full(back_emf_constant),
-            voltage_limit=full(voltage_limit), current_limit=full(current_limit),
-        )
-
-    @classmethod
-    def sized_from_limits(
-        cls,
-        effort_limits: Sequence[float],
-        velocity_limits: Sequence[float],
-        *,
-        supply_voltage: float = 48.0,
-        electrical_time_constant: float = 0.002,
-        peak_current: float = 10.0,
-    ) -> "MotorParameters":
-        """Motors sized so that each joint reaches its URDF effort and velocity limits.
-
-        With a supply ``U_s`` and a peak current ``I_p``: ``K_m = τ_max / I_p``,
-        ``k_v = K_m`` (SI motor: back-EMF constant equals torque constant) reduced if
-        needed so that ``k_v q̇_max ≤ U_s / 2``, ``R = (U_s − k_v q̇_max) / I_p`` so the peak
-        current is reachable at full speed, ``L = R · T_e``.
-        """
-        tau = np.asarray(effort_limits, dtype=float)
-        vel = np.asarray(velocity_limits, dtype=float)
-        if np.any(~(tau > 0)) or np.any(~(vel > 0)):
-            raise ParameterError(
-                "Cannot size motors from the URDF: every joint needs positive effort and velocity "
-                f"limits (got effort {tau.tolist()}, velocity {vel.tolist()}); give MotorParameters explicitly."
-            )
-        km = tau / peak_current
-        kv = np.minimum(km, 0.5 * supply_voltage / vel)
-        resistance = (supply_voltage - kv * vel) / peak_current
-        return cls(
-            inductance=resistance * electrical_time_constant, resistance=resistance,
-            torque_constant=km, back_emf_constant=kv,
-        )
-
-    @property
-    def n(self) -> int:
-        return int(self.inductance.size)
-
-    def with_limits(self, *, voltage_limit=None, current_limit=None) -> "MotorParameters":
-        return replace(self, voltage_limit=voltage_limit, current_limit=current_limit)
-
-    def scaled(self, **factors: float) -> "MotorParameters":
-        """A copy with some parameters multiplied by factors, e.g. ``scaled(resistance=1.1)``."""
-        return replace(self, **{k: getattr(self, k) * f for k, f in factors.items()})
-
-    def check_size(self, n: int) -> None:
-        if self.n != n:
-            raise StateSizeError(f"The motor bank has {self.n} motors but the arm has {n} joints; give one per joint.")
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, MotorParameters):
-            return NotImplemented
-        def same(a, b):
-            return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
-        return all(same(getattr(self, k), getattr(other, k)) for k in (
-            "inductance", "resistance", "torque_constant", "back_emf_constant", "voltage_limit", "current_limit"))
-
-    def to_dict(self) -> dict:
-        return {k: (None if getattr(self, k) is None else getattr(self, k).tolist()) for k in (
-            "inductance", "resistance", "torque_constant", "back_emf_constant", "voltage_limit", "current_limit")}
+        super().__post_init__()
+        if not isinstance(self.known_scale, dict):
+            raise ParameterError(f"{self.key()}.known_scale must be a table {{parameter = factor}}, "
+                                 f"got {self.known_scale!r}.")
+        bad = sorted(set(self.known_scale) - set(KNOWN_SCALE_KEYS))
+        if bad:
+            raise ParameterError(f"{self.key()}.known_scale has unknown keys {bad}; allowed: {list(KNOWN_SCALE_KEYS)}.")
+        object.__setattr__(self, "known_scale", {
+            k: numbers(v, f"{self.key()}.known_scale.{k}", check=POSITIVE, ndim=1) for k, v in self.known_scale.items()})
 
 
-def current_rate(
-    p: MotorParameters, current: np.ndarray, joint_velocity: np.ndarray, voltage: np.ndarray,
-    voltage_disturbance: np.ndarray | float = 0.0,
-) -> np.ndarray:
-    """İ from eq. 9: ``L İ = U − R I − k_v q̇ − K_d``."""
-    def vector(x):
-        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (p.n,)))
+def sized_from_limits(effort_limits: Sequence[float], velocity_limits: Sequence[float], *, supply_voltage: float,
+                      electrical_time_constant: float, peak_current: float) -> dict[str, np.ndarray]:
+    """Motor constants with which each joint reaches its URDF effort and velocity limits.
 
-    return armature_current_rate(vector(voltage), vector(current), vector(joint_velocity), vector(voltage_disturbance),
-                                 p.inductance, p.resistance, p.back_emf_constant)
-
-
-@law
-def armature_current_rate(voltage: np.ndarray, current: np.ndarray, joint_velocity: np.ndarray,
-                          voltage_disturbance: np.ndarray, inductance: np.ndarray, resistance: np.ndarray,
-                          back_emf_constant: np.ndarray) -> np.ndarray:
-    """Eq. 9 solved for İ: ``İ = (U − R I − k_v q̇ − K_d) / L`` (diagonal L, R, k_v as vectors)."""
-    return (voltage - resistance * current - back_emf_constant * joint_velocity - voltage_disturbance) / inductance
-
-
-def steady_state_voltage(
-    p: MotorParameters, current: np.ndarray, joint_velocity: np.ndarray
-) -> np.ndarray:
-    """The static motor model: the voltage that holds ``current`` at speed ``q̇`` (eq. 9 with İ = 0, K_d = 0)."""
-    c = np.ascontiguousarray
-    return static_voltage(p.resistance, p.back_emf_constant, c(current, dtype=float), c(joint_velocity, dtype=float))
+    With a supply ``U_s`` and a peak current ``I_p``: ``K_m = τ_max / I_p``, ``k_v = K_m``
+    (an SI motor: back-EMF constant equals torque constant) reduced if needed so that
+    ``k_v q̇_max ≤ U_s / 2``, ``R = (U_s − k_v q̇_max) / I_p`` so that the peak current is
+    reachable at full speed, ``L = R · T_e``."""
+    tau = np.asarray(effort_limits, dtype=float)
+    vel = np.asarray(velocity_limits, dtype=float)
+    if np.any(~(tau > 0)) or np.any(~(vel > 0)) or not np.all(np.isfinite(tau * vel)):
+        raise ParameterError(
+            "Cannot size the motors from the URDF: every joint needs finite, positive effort and velocity limits "
+            f"(got effort {tau.tolist()}, velocity {vel.tolist()}); give motors.inductance, resistance, "
+            "torque_constant and back_emf_constant instead of motors.size_from_urdf.")
+    km = tau / peak_current
+    kv = np.minimum(km, 0.5 * supply_voltage / vel)
+    resistance = (supply_voltage - kv * vel) / peak_current
+    return {"inductance": resistance * electrical_time_constant, "resistance": resistance,
+            "torque_constant": km, "back_emf_constant": kv}
 
 
-@law
-def static_voltage(resistance: np.ndarray, back_emf_constant: np.ndarray, current: np.ndarray,
-                   joint_velocity: np.ndarray) -> np.ndarray:
-    """``U = R I + k_v q̇``: eq. 9 in steady state (İ = 0, K_d = 0)."""
-    return resistance * current + back_emf_constant * joint_velocity
+def _constants(spec: MotorSpec, model, key: str) -> dict[str, np.ndarray]:
+    if spec.size_from_urdf:
+        return sized_from_limits(model.effort_limits, model.velocity_limits, supply_voltage=spec.supply_voltage,
+                                 electrical_time_constant=spec.electrical_time_constant,
+                                 peak_current=spec.peak_current)
+    dims = {"n": model.n}
+    return {k: sized(getattr(spec, k), ("n",), dims, f"{key}.{k}") for k in KNOWN_SCALE_KEYS}
 
 
-def apply_voltage_limit(p: MotorParameters, voltage: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Clip the commanded voltage to the supply; return ``(applied, hit)`` with ``hit`` per motor."""
-    if p.voltage_limit is None:
-        return voltage, np.zeros(voltage.shape, dtype=bool)
-    applied = np.clip(voltage, -p.voltage_limit, p.voltage_limit)
-    return applied, applied != voltage
+def motor_values(spec: MotorSpec, model, key: str = "motors") -> Motors:
+    """The true motors of ``model``'s joints, with their limits."""
+    dims = {"n": model.n}
+    limit = (lambda name: np.full(model.n, math.inf) if getattr(spec, name) is None
+             else sized(getattr(spec, name), ("n",), dims, f"{key}.{name}"))
+    return Motors(**_constants(spec, model, key), voltage_limit=limit("voltage_limit"),
+                  current_limit=limit("current_limit"))
+
+
+def known_motor_values(spec: MotorSpec, model, key: str = "motors") -> Motors:
+    """The controller's motor model: the true constants times ``known_scale`` (no limits)."""
+    true = _constants(spec, model, key)
+    dims = {"n": model.n}
+    scaled = {k: true[k] * sized(spec.known_scale.get(k, 1.0), ("n",), dims, f"{key}.known_scale.{k}")
+              for k in KNOWN_SCALE_KEYS}
+    return Motors(**scaled, voltage_limit=np.full(model.n, math.inf), current_limit=np.full(model.n, math.inf))

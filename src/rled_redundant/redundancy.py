@@ -1,125 +1,69 @@
-"""Redundancy resolution: the pseudo-inverse (eq. 4), the null-space projector and the
-subtask vectors g(q) of section 7 with their time derivatives ġ.
+"""Redundancy resolution: the pseudo-inverse (eq. 4), the null-space projector, and the
+subtask vectors g(q) of section 7 with their rates ġ.
 
-A subtask is any object with ``evaluate(model, q, q̇) -> (g, ġ)``; the three of the
-paper are :class:`NoSubtask` (g1 = 0), :class:`ManipulabilityGradient` (g2, eq. 48) and
-:class:`LinearSubtask` (g3, eq. 49 in two readings, see :func:`paper_case3`).
+A subtask is a law ``(q, q̇, known, p) -> Subtask(g, ġ)`` of the joint state, the known
+model's terms at it (:class:`~rled_redundant.model.KnownTerms`) and its parameters, with a
+parameters dataclass: see :data:`SUBTASKS` for those shipped and :class:`SubtaskKind` for a
+user's own. The paper's three are g1 = 0 (:func:`no_subtask`), g2 = ∂det(JJᵀ)/∂q
+(:func:`manipulability_gradient`, eq. 48) and g3 (:func:`linear_subtask` with eq. 49's
+matrix, in two readings, :func:`paper_case3`).
 """
 
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from dataclasses import dataclass
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
-from ._numba import law
-from ._products import cross3, dot, mm, mv
 from .exceptions import ParameterError, SingularConfigurationError
+from .schema import Part, Parameters, param, resolve
 
 __all__ = [
-    "gram_inverse",
-    "pseudo_inverse",
-    "pseudo_inverse_rate",
-    "null_projector",
-    "Subtask",
-    "NoSubtask",
-    "ManipulabilityGradient",
-    "LinearSubtask",
-    "Case3Variant",
-    "paper_case3",
-    "JointLimitAvoidance",
-    "CallableSubtask",
-    "manipulability",
-    "manipulability_gradient",
-    "gram_inverse_law",
-    "small_symmetric_inverse",
-    "pseudo_inverse_rate_law",
-    "MANIPULABILITY_FLOOR",
+    "Subtask", "Chain", "pseudo_inverse", "pseudo_inverse_rate", "null_projector", "manipulability",
+    "jacobian_derivatives", "no_subtask", "manipulability_gradient", "linear_subtask", "joint_limit_subtask",
+    "Case3Variant", "paper_case3", "SubtaskKind", "SUBTASKS", "NoSubtaskSpec", "ManipulabilitySpec", "LinearSpec",
+    "Case3Spec", "JointLimitsSpec", "GRAM_TOLERANCE", "MANIPULABILITY_FLOOR",
 ]
 
-#: det(J Jᵀ) / (tr(J Jᵀ)/m)^m below which J Jᵀ counts as singular for m ≤ 3 (a condition number
-#: of J Jᵀ past about 1e12 for m = 2): the inverse would carry no correct digits.
+#: det(J Jᵀ) / (tr(J Jᵀ)/m)^m below which J Jᵀ counts as singular (its inverse would carry no correct digits).
 GRAM_TOLERANCE = 1e-12
+#: Below this det(J Jᵀ) the manipulability gradient counts as undefined (a singularity).
+MANIPULABILITY_FLOOR = 1e-14
 
 
-def gram_inverse(J: np.ndarray) -> np.ndarray:
-    """``(J Jᵀ)⁻¹``; closed form for m ≤ 3 (a NumPy solve costs more than the arithmetic)."""
-    J = np.ascontiguousarray(J, dtype=float)
-    try:
-        Ainv, regular = gram_inverse_law(J)
-    except np.linalg.LinAlgError:
-        regular = False
-    if not regular:
-        raise SingularConfigurationError(_singular_message(manipulability(J)))
-    return Ainv
+class Subtask(NamedTuple):
+    """What a subtask law returns (logged every sample)."""
+
+    g: Part(("n",), "rad/s", "g, the subtask vector of eqs. 12 and 15")
+    g_dot: Part(("n",), "rad/s²", "ġ, its rate")
 
 
-@law
-def gram_inverse_law(J: np.ndarray) -> tuple[np.ndarray, bool]:
-    """``((J Jᵀ)⁻¹, regular)``: closed forms for m ≤ 3, where ``regular`` says that J Jᵀ is
-    numerically invertible — det(J Jᵀ) > GRAM_TOLERANCE (tr(J Jᵀ)/m)^m, a bound relative to the
-    arm's size (det/(tr/m)^m ≤ 1, with equality when all singular values of J are equal); an LU
-    solve for m > 3, which raises ``numpy.linalg.LinAlgError`` if J Jᵀ is exactly singular."""
-    A = mm(J, J.T)
+def pseudo_inverse(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(J⁺, (J Jᵀ)⁻¹)`` with ``J⁺ = Jᵀ (J Jᵀ)⁻¹`` (eq. 4), so that ``J J⁺ = I_m`` (eq. 5).
+
+    Raises :class:`SingularConfigurationError` where J Jᵀ is singular relative to the arm's
+    size — det(A) ≤ GRAM_TOLERANCE (tr(A)/m)^m for A = J Jᵀ (det/(tr/m)^m ≤ 1, equal when all
+    singular values of J are equal) — where its inverse would carry no correct digits."""
+    A = J @ J.T
     m = A.shape[0]
-    if m == 2 or m == 3:
-        inv, det = small_symmetric_inverse(A)
-        if m == 2:
-            scale = 0.5 * (A[0, 0] + A[1, 1])
-            return inv, det > GRAM_TOLERANCE * scale * scale
-        scale = (A[0, 0] + A[1, 1] + A[2, 2]) / 3.0
-        return inv, det > GRAM_TOLERANCE * scale * scale * scale
-    return np.ascontiguousarray(np.linalg.solve(A, np.eye(m))), True
+    if not np.linalg.det(A) > GRAM_TOLERANCE * (np.trace(A) / m) ** m:
+        raise SingularConfigurationError("the task Jacobian is singular: J Jᵀ has no inverse, so J⁺ (eq. 4) does "
+                                         "not exist")
+    A_inv = np.linalg.inv(A)
+    return J.T @ A_inv, A_inv
 
 
-@law
-def small_symmetric_inverse(A: np.ndarray) -> tuple[np.ndarray, float]:
-    """``(A⁻¹, det A)`` of a symmetric 2×2 or 3×3 A in closed form (the adjugate over the
-    determinant): a LAPACK call from compiled code costs more than this arithmetic."""
-    if A.shape[0] == 2:
-        a, b, d = A[0, 0], A[0, 1], A[1, 1]
-        det = a * d - b * b
-        inv = np.empty((2, 2))
-        inv[0, 0], inv[0, 1], inv[1, 0], inv[1, 1] = d / det, -b / det, -b / det, a / det
-        return inv, det
-    adj = np.empty((3, 3))  # rows: cofactors of a symmetric A
-    adj[0], adj[1], adj[2] = cross3(A[1], A[2]), cross3(A[2], A[0]), cross3(A[0], A[1])
-    det = dot(A[0], adj[0])
-    return adj / det, det
+def pseudo_inverse_rate(J: np.ndarray, J_dot: np.ndarray, J_pinv: np.ndarray, A_inv: np.ndarray) -> np.ndarray:
+    """``d(J⁺)/dt = J̇ᵀ A⁻¹ − J⁺ (J̇ Jᵀ + J J̇ᵀ) A⁻¹`` with ``A = J Jᵀ``."""
+    JdJt = J_dot @ J.T
+    return (J_dot.T - J_pinv @ (JdJt + JdJt.T)) @ A_inv
 
 
-def _singular_message(det: float) -> str:
-    return (f"det(J Jᵀ) = {det:.3g}: the task Jacobian is singular here, J⁺ (eq. 4) does not exist. "
-            f"Keep the arm away from singular configurations (e.g. start elsewhere, or use the "
-            f"manipulability subtask).")
-
-
-def pseudo_inverse(J: np.ndarray, gram_inv: np.ndarray | None = None) -> np.ndarray:
-    """``J⁺ = Jᵀ (J Jᵀ)⁻¹`` (eq. 4); ``J J⁺ = I_m`` (eq. 5)."""
-    return J.T @ (gram_inverse(J) if gram_inv is None else gram_inv)
-
-
-def pseudo_inverse_rate(J: np.ndarray, Jdot: np.ndarray, Jpinv: np.ndarray,
-                        gram_inv: np.ndarray | None = None) -> np.ndarray:
-    """d(J⁺)/dt in closed form (:func:`pseudo_inverse_rate_law`)."""
-    Ainv = gram_inverse(J) if gram_inv is None else gram_inv
-    c = np.ascontiguousarray
-    return pseudo_inverse_rate_law(c(J, dtype=float), c(Jdot, dtype=float), c(Jpinv, dtype=float), c(Ainv, dtype=float))
-
-
-@law
-def pseudo_inverse_rate_law(J: np.ndarray, Jdot: np.ndarray, Jpinv: np.ndarray, gram_inv: np.ndarray) -> np.ndarray:
-    """d(J⁺)/dt: with ``A = J Jᵀ``, ``d/dt[Jᵀ A⁻¹] = J̇ᵀ A⁻¹ − J⁺ (J̇ Jᵀ + J J̇ᵀ) A⁻¹``."""
-    JdJt = mm(Jdot, J.T)
-    return mm(Jdot.T - mm(Jpinv, JdJt + JdJt.T), gram_inv)
-
-
-@law
-def null_projector(J: np.ndarray, Jpinv: np.ndarray) -> np.ndarray:
+def null_projector(J: np.ndarray, J_pinv: np.ndarray) -> np.ndarray:
     """``I_n − J⁺ J``: maps joint velocities into the null space of J (eqs. 12, 15)."""
-    return np.eye(J.shape[1]) - mm(Jpinv, J)
+    return np.eye(J.shape[1]) - J_pinv @ J
 
 
 def manipulability(J: np.ndarray) -> float:
@@ -127,134 +71,125 @@ def manipulability(J: np.ndarray) -> float:
     return float(np.linalg.det(J @ J.T))
 
 
-class Subtask(Protocol):
-    """A subtask vector field: ``evaluate(model, q, v) -> (g, ġ)`` [rad/s, rad/s²]."""
-
-    def evaluate(self, model, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def to_dict(self) -> dict: ...
+# ---- the paper's subtasks
 
 
-@dataclass(frozen=True)
-class NoSubtask:
+def no_subtask(q, v, known, p) -> Subtask:
     """Case 1: ``g = 0``."""
+    return Subtask(g=np.zeros(q.size), g_dot=np.zeros(q.size))
 
-    def evaluate(self, model, q, v):
-        z = np.zeros(q.shape)
-        return z, z
 
-    def to_dict(self) -> dict:
-        return {"kind": "none"}
+def linear_subtask(q, v, known, p) -> Subtask:
+    """``g = K q + b``, ``ġ = K q̇`` (case 3 with eq. 49's K)."""
+    return Subtask(g=p.matrix @ q + p.offset, g_dot=p.matrix @ v)
+
+
+class Chain(NamedTuple):
+    """The structure of a serial chain, for :func:`jacobian_derivatives` (from the known model)."""
+
+    revolute: np.ndarray    # (n,) 1.0 for a revolute joint, 0.0 for a prismatic one
+    ancestor: np.ndarray    # (n, n) 1.0 where joint k (row) moves the frame of joint j (column)
+    in_support: np.ndarray  # (n,) 1.0 for the joints that move the tip
+
+
+def jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, chain: Chain, rows: int):
+    """``(J, H, Ḣ)``: the tip's LOCAL_WORLD_ALIGNED Jacobian (first ``rows`` rows),
+    ``H[k] = ∂J/∂q_k`` and ``Ḣ[k] = dH[k]/dt`` along q̇ (shapes (rows, n), (n, rows, n) twice),
+    in closed form from the world joint Jacobians ``Jw`` (6×n) and the tip position ``p``.
+
+    A revolute joint's column of Jw is ``(o × a, a)`` for its axis a through any point o of
+    it (we take ``o = a × (o × a)``, the point nearest the origin), a prismatic one's ``(a, 0)``.
+    A point x carried after a revolute joint k moves as ``∂x/∂q_k = a_k × (x − o_k)``, a
+    direction as ``a_k × x`` (a prismatic joint: ``a_k`` and 0). Differentiating the columns
+    ``a_j × (p − o_j)`` and ``a_j`` with these rules gives H; the same rules in time
+    (``ȧ_j = Σ_k ∂a_j/∂q_k q̇_k``, …) give Ḣ. Index ``[j, k]`` below: joint j, moved by k."""
+    rev, support = chain.revolute[:, None], chain.in_support[:, None]
+    moves = chain.ancestor.T[:, :, None]
+    r_k = chain.revolute[None, :, None]
+    a = rev * Jw[3:6].T + (1.0 - rev) * Jw[0:3].T      # each joint's axis (revolute) or direction (prismatic)
+    o = rev * np.cross(a, Jw[0:3].T)                    # a point of each revolute axis
+    a_k, a_j, o_k, o_j = a[None, :, :], a[:, None, :], o[None, :, :], o[:, None, :]
+    Da = moves * r_k * np.cross(a_k, a_j)                             # ∂a_j/∂q_k
+    Do = moves * (r_k * np.cross(a_k, o_j - o_k) + (1.0 - r_k) * a_k)  # ∂o_j/∂q_k
+    Dp = support * (rev * np.cross(a, p - o) + (1.0 - rev) * a)        # ∂p/∂q_k, row k: the columns of J_v
+    along = v[None, :, None]
+    a_dot, o_dot, p_dot = np.sum(Da * along, axis=1), np.sum(Do * along, axis=1), v @ Dp
+    ad_k, ad_j, od_k, od_j = a_dot[None, :, :], a_dot[:, None, :], o_dot[None, :, :], o_dot[:, None, :]
+    dDa = moves * r_k * (np.cross(ad_k, a_j) + np.cross(a_k, ad_j))
+    dDo = moves * (r_k * (np.cross(ad_k, o_j - o_k) + np.cross(a_k, od_j - od_k)) + (1.0 - r_k) * ad_k)
+    dDp = support * (rev * (np.cross(a_dot, p - o) + np.cross(a, p_dot - o_dot)) + (1.0 - rev) * a_dot)
+    r_j, rd_j = (p - o)[:, None, :], (p_dot - o_dot)[:, None, :]
+    rev_j, support_j = rev[:, :, None], support[:, :, None]
+    HV = rev_j * (np.cross(Da, r_j) + np.cross(a_j, Dp[None, :, :] - Do)) + (1.0 - rev_j) * Da
+    dHV = rev_j * (np.cross(dDa, r_j) + np.cross(Da, rd_j) + np.cross(ad_j, Dp[None, :, :] - Do)
+                   + np.cross(a_j, dDp[None, :, :] - dDo)) + (1.0 - rev_j) * dDa
+    # [j, k, x] -> [k, x, j]: H[k] is ∂J/∂q_k, its column j that of joint j
+    H = np.concatenate((support_j * HV, support_j * rev_j * Da), axis=2).transpose((1, 2, 0))
+    H_dot = np.concatenate((support_j * dHV, support_j * rev_j * dDa), axis=2).transpose((1, 2, 0))
+    J = np.concatenate((Dp.T, (support * rev * a).T), axis=0)
+    return J[:rows].copy(), H[:, :rows, :].copy(), H_dot[:, :rows, :].copy()
+
+
+def manipulability_gradient(q, v, known, p) -> Subtask:
+    """Case 2, eq. 48: ``g = k ∂det(J Jᵀ)/∂q`` with its exact rate.
+
+    With ``A = J Jᵀ``, ``P = A⁻¹ J`` and ``H_k = ∂J/∂q_k`` (Jacobi's formula):
+    ``g_k = 2k det(A) ⟨P, H_k⟩``, and differentiating,
+    ``ġ_k = 2k [ḋet ⟨P, H_k⟩ + det (⟨Ṗ, H_k⟩ + ⟨P, Ḣ_k⟩)]`` with ``ḋet = 2 det ⟨P, J̇⟩``,
+    ``Ṗ = A⁻¹ (J̇ − Ȧ P)``."""
+    J, H, H_dot = jacobian_derivatives(known.Jw, known.p, v, p.chain, p.rows)
+    A = J @ J.T
+    det = np.linalg.det(A)
+    if not det > MANIPULABILITY_FLOOR:
+        raise SingularConfigurationError("the arm is at a singularity (det(J Jᵀ) ≈ 0): the manipulability "
+                                         "gradient (eq. 48) is undefined there")
+    J_dot = np.sum(H * v[:, None, None], axis=0)
+    P = np.linalg.solve(A, J)
+    A_dot = J_dot @ J.T
+    P_dot = np.linalg.solve(A, J_dot - (A_dot + A_dot.T) @ P)
+    det_dot = 2.0 * det * np.sum(P * J_dot)
+    g, g_dot = np.empty(q.size), np.empty(q.size)
+    for k in range(q.size):
+        PH = np.sum(P * H[k])
+        g[k] = 2.0 * p.gain * det * PH
+        g_dot[k] = 2.0 * p.gain * (det_dot * PH + det * (np.sum(P_dot * H[k]) + np.sum(P * H_dot[k])))
+    return Subtask(g=g, g_dot=g_dot)
+
+
+def joint_limit_subtask(q, v, known, p) -> Subtask:
+    """``g = −k ∇w`` with ``w = (1/2n) Σ ((q_i − q̄_i)/(q_max,i − q_min,i))²``: each joint
+    pulled towards the middle of its range."""
+    scale = -p.gain / (q.size * (p.upper - p.lower) ** 2)
+    return Subtask(g=scale * (q - 0.5 * (p.lower + p.upper)), g_dot=scale * v)
+
+
+# ---- parameters, and the subtasks by name
 
 
 @dataclass(frozen=True, kw_only=True)
-class ManipulabilityGradient:
-    """Case 2, eq. 48: ``g = k ∂det(J Jᵀ)/∂q``, analytic, with its exact rate.
-
-    With ``A = J Jᵀ``, ``P = A⁻¹ J`` and ``H_k = ∂J/∂q_k``:
-    ``g_k = 2k det(A) ⟨P, H_k⟩``; differentiating,
-    ``ġ_k = 2k [ḋet ⟨P, H_k⟩ + det (⟨Ṗ, H_k⟩ + ⟨P, Ḣ_k⟩)]`` with
-    ``ḋet = 2 det ⟨P, J̇⟩`` and ``Ṗ = A⁻¹ (J̇ − Ȧ P)``.
-
-    Attributes:
-        gain: k [rad/s per unit of det(JJᵀ)/rad]; the paper uses 1.
-    """
-
-    gain: float = 1.0
-
-    def evaluate(self, model, q, v):
-        J, H, Hd = model.jacobian_derivatives(q, v)
-        g, gdot, det = manipulability_gradient(J, H, Hd, np.asarray(v, dtype=float), float(self.gain))
-        if not det > MANIPULABILITY_FLOOR:
-            raise SingularConfigurationError(
-                f"det(J Jᵀ) = {det:.3g} at q = {q}: the arm is at a singularity, the manipulability "
-                f"gradient is undefined there. Start from a configuration away from it."
-            )
-        return g, gdot
-
-    def to_dict(self) -> dict:
-        return {"kind": "manipulability", "gain": self.gain}
+class NoSubtaskSpec(Parameters):
+    """g1 = 0: no parameters."""
 
 
-#: Below this det(J Jᵀ) the manipulability gradient counts as undefined (a singularity).
-MANIPULABILITY_FLOOR = 1e-14
+@dataclass(frozen=True, kw_only=True)
+class ManipulabilitySpec(Parameters):
+    """g2 (eq. 48)."""
+
+    gain: float = param(1.0, unit="rad/s", doc="k of g = k ∂det(JJᵀ)/∂q (the paper's 1)")
 
 
-@law
-def _gram_solve(A, Ainv, small, B):
-    """A⁻¹ B for :func:`manipulability_gradient`: by the closed-form inverse ``Ainv`` when
-    ``small`` (m ≤ 3), else by LAPACK's solve."""
-    if small:
-        return mm(Ainv, B)
-    return np.ascontiguousarray(np.linalg.solve(A, B))
+class ManipulabilityValues(NamedTuple):
+    gain: float
+    rows: int
+    chain: Chain
 
 
-@law
-def manipulability_gradient(J: np.ndarray, H: np.ndarray, Hd: np.ndarray, v: np.ndarray,
-                            gain: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """``(g, ġ, det(J Jᵀ))`` of eq. 48 (see :class:`ManipulabilityGradient`) from J, H = ∂J/∂q
-    and Ḣ; g and ġ are zeros when det ≤ :data:`MANIPULABILITY_FLOOR`. A⁻¹ and det A come in
-    closed form for m ≤ 3 (:func:`small_symmetric_inverse`), from LAPACK beyond."""
-    m, n = J.shape
-    Jdot = np.zeros((m, n))  # J̇ = Σ_k H_k q̇_k
-    for i in range(m):
-        for j in range(n):
-            for k in range(n):
-                Jdot[i, j] += H[i, j, k] * v[k]
-    A = mm(J, J.T)
-    small = m == 2 or m == 3
-    if small:
-        Ainv, det = small_symmetric_inverse(A)
-    else:
-        Ainv, det = A, np.linalg.det(A)  # (Ainv unused)
-    if not det > MANIPULABILITY_FLOOR:
-        return np.zeros(n), np.zeros(n), det
-    P = _gram_solve(A, Ainv, small, J)
-    Adot = mm(Jdot, J.T)
-    Adot = Adot + Adot.T
-    Pdot = _gram_solve(A, Ainv, small, Jdot - mm(Adot, P))
-    det_dot = 2.0 * det * np.sum(P * Jdot)
-    products = np.zeros((3, n))  # one array: a small array costs more to allocate than to fill
-    PH, PdotH, PHdot = products[0], products[1], products[2]  # ⟨P, H_k⟩, ⟨Ṗ, H_k⟩, ⟨P, Ḣ_k⟩
-    for i in range(m):
-        for j in range(n):
-            for k in range(n):
-                PH[k] += P[i, j] * H[i, j, k]
-                PdotH[k] += Pdot[i, j] * H[i, j, k]
-                PHdot[k] += P[i, j] * Hd[i, j, k]
-    g = 2.0 * gain * det * PH
-    gdot = 2.0 * gain * (det_dot * PH + det * (PdotH + PHdot))
-    return g, gdot, det
+@dataclass(frozen=True, kw_only=True)
+class LinearSpec(Parameters):
+    """``g = K q + b``."""
 
-
-@dataclass(frozen=True, kw_only=True, eq=False)
-class LinearSubtask:
-    """``g = K q + b``, ``ġ = K q̇``."""
-
-    matrix: np.ndarray
-    offset: np.ndarray | None = None
-    label: str = "linear"
-
-    def __post_init__(self) -> None:
-        K = np.atleast_2d(np.asarray(self.matrix, dtype=float))
-        if K.shape[0] != K.shape[1]:
-            raise ParameterError(f"LinearSubtask.matrix must be square (n×n), got {K.shape}.")
-        K.setflags(write=False)
-        object.__setattr__(self, "matrix", K)
-        b = np.zeros(K.shape[0]) if self.offset is None else np.asarray(self.offset, dtype=float)
-        object.__setattr__(self, "offset", b)
-
-    def evaluate(self, model, q, v):
-        return linear_subtask(self.matrix, self.offset, np.asarray(q, dtype=float), np.asarray(v, dtype=float))
-
-    def to_dict(self) -> dict:
-        return {"kind": "linear", "label": self.label, "matrix": self.matrix.tolist(), "offset": self.offset.tolist()}
-
-
-@law
-def linear_subtask(matrix: np.ndarray, offset: np.ndarray, q: np.ndarray, v: np.ndarray):
-    """``(g, ġ) = (K q + b, K q̇)`` of :class:`LinearSubtask`."""
-    return mv(matrix, q) + offset, mv(matrix, v)
+    matrix: tuple = param(shape=("n", "n"), unit="1/s", doc="K")
+    offset: tuple | float = param(0.0, shape=("n",), unit="rad/s", doc="b")
 
 
 class Case3Variant(enum.Enum):
@@ -266,56 +201,80 @@ class Case3Variant(enum.Enum):
     """The true negative gradient of eq. 49: ``g = −2(q3 − q2 + 0.5 q1) [0.5, −1, 1]ᵀ``."""
 
 
-def paper_case3(variant: Case3Variant = Case3Variant.TEXT) -> LinearSubtask:
+def paper_case3(variant: Case3Variant = Case3Variant.TEXT) -> LinearSpec:
     """Case 3: eq. 49, ``f = ((q3 − 0.5 q2) − 0.5 (q2 − q1))² = (q3 − q2 + 0.5 q1)²``."""
     s = np.array([0.5, -1.0, 1.0])  # f = (s·q)²
     direction = np.array([1.0, -1.0, 1.0]) if Case3Variant(variant) is Case3Variant.TEXT else s
-    return LinearSubtask(matrix=-2.0 * np.outer(direction, s), label=f"case3_{Case3Variant(variant).value}")
+    return LinearSpec(matrix=tuple(map(tuple, -2.0 * np.outer(direction, s))))
 
 
-@dataclass(frozen=True, kw_only=True, eq=False)
-class JointLimitAvoidance:
-    """``g = −k ∇w`` with ``w = (1/2n) Σ ((q_i − q̄_i)/(q_max,i − q_min,i))²``: pulls each
-    joint towards the middle of its range."""
-
-    gain: float = 1.0
-
-    def evaluate(self, model, q, v):
-        lo, hi = model.lower_limits, model.upper_limits
-        if not self.applies_to(model):
-            raise ParameterError(
-                "JointLimitAvoidance needs finite joint limits in the URDF for every joint; "
-                f"got lower {lo.tolist()} and upper {hi.tolist()}."
-            )
-        return joint_limit_subtask(lo, hi, float(self.gain), np.asarray(q, dtype=float), np.asarray(v, dtype=float))
-
-    @staticmethod
-    def applies_to(model) -> bool:
-        """Whether every joint of ``model`` has finite limits (the subtask needs them)."""
-        lo, hi = model.lower_limits, model.upper_limits
-        return bool(np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo))
-
-    def to_dict(self) -> dict:
-        return {"kind": "joint_limits", "gain": self.gain}
+@dataclass(frozen=True, kw_only=True)
+class Case3Spec(Parameters):
+    """g3 (eq. 49) for the 3R arm: no parameters (the matrix is the paper's)."""
 
 
-@law
-def joint_limit_subtask(lower: np.ndarray, upper: np.ndarray, gain: float, q: np.ndarray, v: np.ndarray):
-    """``(g, ġ)`` of :class:`JointLimitAvoidance`: ``g = −k (q − q̄) / (n (q_max − q_min)²)``."""
-    scale = -gain / (q.size * (upper - lower) ** 2)
-    return scale * (q - 0.5 * (lower + upper)), scale * v
+@dataclass(frozen=True, kw_only=True)
+class JointLimitsSpec(Parameters):
+    """Pull each joint towards the middle of its URDF range."""
+
+    gain: float = param(1.0, unit="rad/s", doc="k of g = −k ∇w")
+
+
+class JointLimitsValues(NamedTuple):
+    gain: float
+    lower: np.ndarray
+    upper: np.ndarray
 
 
 @dataclass(frozen=True)
-class CallableSubtask:
-    """A user's own subtask: ``fn(model, q, v) -> (g, ġ)``."""
+class SubtaskKind:
+    """A subtask by name: its law, its parameters dataclass and how its law's values are made
+    from the parameters and the known model (``values(spec, model) -> NamedTuple``; default:
+    :func:`~rled_redundant.schema.resolve` with the arm's dimensions)."""
 
-    fn: Callable[..., tuple[np.ndarray, np.ndarray]]
-    label: str = field(default="callable")
+    name: str
+    law: Callable
+    params: type = NoSubtaskSpec
+    values: Callable[[Any, Any], Any] | None = None
+    doc: str = ""
 
-    def evaluate(self, model, q, v):
-        g, gdot = self.fn(model, q, v)
-        return np.asarray(g, dtype=float), np.asarray(gdot, dtype=float)
+    def law_values(self, spec, model):
+        if self.values is not None:
+            return self.values(spec, model)
+        return resolve(spec, {"n": model.n, "m": model.m})
 
-    def to_dict(self) -> dict:
-        return {"kind": "callable", "label": self.label}
+
+def _manipulability_values(spec: ManipulabilitySpec, model) -> ManipulabilityValues:
+    return ManipulabilityValues(gain=float(spec.gain), rows=model.m, chain=Chain(*model.chain_structure()))
+
+
+def _case3_values(variant: Case3Variant):
+    def values(spec, model):
+        if model.n != 3:
+            raise ParameterError(f"subtask case3_{variant.value} is the paper's eq. 49 for its 3R arm, but this arm has "
+                                 f"n = {model.n} joints; use kind = 'linear' with a {model.n}×{model.n} matrix.")
+        return resolve(paper_case3(variant), {"n": 3, "m": model.m}, "subtask")
+    return values
+
+
+def _joint_limits_values(spec: JointLimitsSpec, model) -> JointLimitsValues:
+    lo, hi = model.lower_limits, model.upper_limits
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
+        raise ParameterError("subtask.kind = 'joint_limits' needs finite joint limits in the URDF for every joint; "
+                             f"got lower {lo.tolist()} and upper {hi.tolist()}.")
+    return JointLimitsValues(gain=float(spec.gain), lower=lo.copy(), upper=hi.copy())
+
+
+#: The shipped subtasks by their scenario name (``[subtask] kind = ...``).
+SUBTASKS: dict[str, SubtaskKind] = {k.name: k for k in (
+    SubtaskKind("none", no_subtask, NoSubtaskSpec, doc="g1 = 0"),
+    SubtaskKind("manipulability", manipulability_gradient, ManipulabilitySpec, _manipulability_values,
+                "g2 = k ∂det(JJᵀ)/∂q (eq. 48)"),
+    SubtaskKind("case3_text", linear_subtask, Case3Spec, _case3_values(Case3Variant.TEXT),
+                "g3 as printed: −2(q3 − q2 + 0.5 q1) [1, −1, 1]"),
+    SubtaskKind("case3_gradient", linear_subtask, Case3Spec, _case3_values(Case3Variant.GRADIENT),
+                "g3 as the negative gradient of eq. 49"),
+    SubtaskKind("linear", linear_subtask, LinearSpec, doc="g = K q + b"),
+    SubtaskKind("joint_limits", joint_limit_subtask, JointLimitsSpec, _joint_limits_values,
+                "each joint pulled towards the middle of its range"),
+)}

@@ -88,11 +88,11 @@ def _robot_model(results: Results, model: RobotModel | None) -> RobotModel:
             "save results whose config['robot'] holds the keyword arguments of RobotModel.from_urdf."
         )
     try:
-        return RobotModel.from_urdf(**robot)
-    except TypeError as exc:
+        return RobotModel.from_config(robot)
+    except (KeyError, TypeError, ValueError) as exc:
         raise ReplayError(
-            f"config['robot'] = {robot!r} is not a set of RobotModel.from_urdf arguments ({exc}); "
-            f"it needs urdf, tip_frame, task, gravity and locked_joints, or pass the model."
+            f"config['robot'] does not describe a robot ({type(exc).__name__}: {exc}); it needs urdf (or "
+            f"urdf_text), tip_frame and task, or pass the model."
         ) from None
 
 

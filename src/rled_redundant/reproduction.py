@@ -43,17 +43,12 @@ class RunRecord:
     path: Path | None = None
 
     def summary(self) -> dict:
-        s = metrics.summary(self.results)
-        return {"case": self.case, "controller": self.controller, "rmse": s["rmse"],
-                "rmse_subtask": s["rmse_subtask"], "peak_current": s["peak_current"],
-                "peak_voltage": s["peak_voltage"], "peak_current_after_1s": s["peak_current_after_1s"],
-                "peak_voltage_after_1s": s["peak_voltage_after_1s"], "status": s["status"], "final_time": s["final_time"],
-                "wall_time": self.results.wall_time}
+        return {"case": self.case, "controller": self.controller, **metrics.summary(self.results)}
 
 
 def _one(args) -> tuple[str, str, Results]:
-    case, controller, scenario = args
-    return case, controller, run(scenario)
+    case, controller, scenario, engine = args
+    return case, controller, run(scenario, engine=engine)
 
 
 def scenarios_for(horizon: float | None = None, *, variant: str = "reproduction", start: str = "on_path",
@@ -72,18 +67,32 @@ def scenarios_for(horizon: float | None = None, *, variant: str = "reproduction"
     return out
 
 
+def _engine(todo, engine: str) -> str:
+    """One engine for every run, so that the tables do not depend on what is compiled when:
+    "auto" is compiled when every run's compiled form is ready, else interpreted."""
+    if engine != "auto":
+        return engine
+    from . import accel
+    from .scenario import build
+
+    ready = all(accel.status(build(s).composition) == "ready" for _, _, s in todo)
+    return "compiled" if ready else "interpreted"
+
+
 def reproduce(out_dir: str | Path, *, horizon: float | None = None, variant: str = "reproduction",
-              start: str = "on_path", jobs: int | None = None,
+              start: str = "on_path", jobs: int | None = None, engine: str = "auto",
               progress: Callable[[str], None] | None = print) -> list[RunRecord]:
     """Run every case and controller, write tables, figures, summary and results files."""
     out = Path(out_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     todo = scenarios_for(horizon, variant=variant, start=start)
     todo += scenarios_for(horizon, variant=variant, start=start, controllers=(TORQUE_PLANT_BASELINE,))
+    engine = _engine(todo, engine)
+    todo = [(*item, engine) for item in todo]
     jobs = jobs or min(len(todo), os.cpu_count() or 1)
     records: list[RunRecord] = []
     say = progress or (lambda _msg: None)
-    say(f"running {len(todo)} simulations ({variant}, start {start}) on {jobs} process(es); "
+    say(f"running {len(todo)} simulations ({variant}, start {start}, {engine} engine) on {jobs} process(es); "
         f"each line below is a finished run…")
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
@@ -105,8 +114,8 @@ def reproduce(out_dir: str | Path, *, horizon: float | None = None, variant: str
 
 def _progress_line(done, total, rec: RunRecord) -> str:
     s = rec.summary()
-    rmse = ", ".join(f"{x:.4f}" for x in s["rmse"])
-    return f"[{done}/{total}] {rec.case} {rec.controller:8s} L2[e] = ({rmse}) m  {s['status']}  ({s['wall_time']:.1f} s)"
+    l2 = ", ".join(f"{x:.4f}" for x in s["l2_e"])
+    return f"[{done}/{total}] {rec.case} {rec.controller:8s} L²[e] = ({l2}) m  {s['status']}  ({s['wall_time']:.1f} s)"
 
 
 def _save(out: Path, case: str, controller: str, res: Results) -> RunRecord:
@@ -122,14 +131,14 @@ def table3_rows(records: list[RunRecord]) -> list[dict]:
         for ctrl in CONTROLLERS:
             s = by.get((case, ctrl))
             for i in range(2):
-                row[f"{ctrl}_e{i + 1}_ours"] = None if s is None else s["rmse"][i]
+                row[f"{ctrl}_e{i + 1}_ours"] = None if s is None else s["l2_e"][i]
                 row[f"{ctrl}_e{i + 1}_paper"] = PAPER_TABLE3[case][ctrl][i]
         p, b = by.get((case, "proposed")), by.get((case, "baseline"))
-        row["baseline_over_proposed_e1"] = None if not (p and b) else b["rmse"][0] / p["rmse"][0]
-        row["baseline_over_proposed_e2"] = None if not (p and b) else b["rmse"][1] / p["rmse"][1]
+        row["baseline_over_proposed_e1"] = None if not (p and b) else b["l2_e"][0] / p["l2_e"][0]
+        row["baseline_over_proposed_e2"] = None if not (p and b) else b["l2_e"][1] / p["l2_e"][1]
         bt = by.get((case, TORQUE_PLANT_BASELINE))
         for i in range(2):
-            row[f"baseline_torque_plant_e{i + 1}_ours"] = None if bt is None else bt["rmse"][i]
+            row[f"baseline_torque_plant_e{i + 1}_ours"] = None if bt is None else bt["l2_e"][i]
         row["proposed_status"] = None if p is None else p["status"]
         row["baseline_status"] = None if b is None else b["status"]
         row["baseline_torque_plant_status"] = None if bt is None else bt["status"]

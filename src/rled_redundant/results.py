@@ -1,19 +1,31 @@
-"""The results of one run: time-major arrays, the configuration that produced them and
-how the run ended. Saved and loaded without loss (``.npz`` with the configuration as JSON)."""
+"""The results of one run: time-major arrays, the configuration that produced them and how
+the run ended. Saved and loaded without loss (``.npz`` with the configuration as JSON).
+
+Besides the logged samples a run keeps, for every signal and state part, its exact peak
+(max |·| over every step, whatever ``log_every`` is), for every signal its mean over every
+step, and for every state part the largest local error estimate of the integrator
+(:attr:`Results.peaks`, :attr:`means`, :attr:`local_errors`).
+"""
 
 from __future__ import annotations
 
 import json
+import os
+import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .exceptions import ResultsNotFoundError
+from .exceptions import ResultsError, ResultsNotFoundError
 
-__all__ = ["Results", "COMPLETED"]
+__all__ = ["Results", "COMPLETED", "INTERRUPTED", "FORMAT"]
 
 COMPLETED = "completed"
+INTERRUPTED = "interrupted"
+FORMAT = "rled_redundant results 2"  # the tag a results file carries in its metadata
+_GROUPS = {"signal": "signals", "peak": "peaks", "mean": "means", "local_error": "local_errors"}
 
 
 @dataclass
@@ -23,11 +35,16 @@ class Results:
     Attributes:
         t: sample times, shape (K,) [s].
         signals: name → array of shape (K, …): q [rad], v [rad/s], I [A], U [V] (commanded),
-            U_applied [V], tau [N·m], z, z_d, e [m], e_N [rad/s], r [rad/s], I_d [A],
-            lyapunov, adaptive-parameter norms, limit hits, …
+            U_applied [V], tau [N·m], z, z_d, e [m], e_N [rad/s], r [rad/s], I_d [A], the
+            Lyapunov function, the adaptive parameters' norms, …
         config: everything that produced the run (JSON-serialisable).
         status: ``"completed"`` or why the run stopped.
         wall_time: seconds the run took.
+        peaks: name → max |·| over every step (signals, and state parts: the plant's by name,
+            the controller's as ``controller.<name>``).
+        means: signal → its mean over every step.
+        local_errors: state part → the largest local error estimate of one step.
+        final_state: the joint state at the last step.
     """
 
     t: np.ndarray
@@ -35,6 +52,10 @@ class Results:
     config: dict = field(default_factory=dict)
     status: str = COMPLETED
     wall_time: float = 0.0
+    peaks: dict[str, np.ndarray] = field(default_factory=dict)
+    means: dict[str, np.ndarray] = field(default_factory=dict)
+    local_errors: dict[str, np.ndarray] = field(default_factory=dict)
+    final_state: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def completed(self) -> bool:
@@ -56,23 +77,70 @@ class Results:
         return float(self.t[-1]) if self.t.size else 0.0
 
     def save(self, path: str | Path) -> Path:
+        """Write the results to ``path`` (``.npz``), atomically: a temporary file in the same
+        folder, then a rename, so that an interrupted save never leaves a broken file."""
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
-        meta = {"config": self.config, "status": self.status, "wall_time": self.wall_time}
-        arrays = {f"signal__{k}": v for k, v in self.signals.items()}
-        # not compressed: logged trajectories are noise to zlib (5 % smaller, 0.6 s for a 20 s run)
-        np.savez(path, t=self.t, meta=np.array(json.dumps(meta)), **arrays)
+        meta = {"format": FORMAT, "config": self.config, "status": self.status, "wall_time": self.wall_time}
+        arrays = {"t": self.t, "final_state": self.final_state, "meta": np.array(json.dumps(meta))}
+        for prefix, attr in _GROUPS.items():
+            arrays.update({f"{prefix}__{k}": np.asarray(v) for k, v in getattr(self, attr).items()})
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz.tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                # not compressed: logged trajectories are noise to zlib (5 % smaller, 0.6 s for a 20 s run)
+                np.savez(fh, **arrays)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> "Results":
+        """Read a results file written by :meth:`save`; any other file is a :class:`ResultsError`
+        that says what is wrong with it."""
         path = Path(path)
-        if not path.is_file():
+        if not path.exists():
             raise ResultsNotFoundError(f"Results file not found: '{path}'. Give the .npz written by `rled-redundant run`.")
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            signals = {k[len("signal__"):]: data[k] for k in data.files if k.startswith("signal__")}
-            t = data["t"]
-        return cls(t=t, signals=signals, config=meta["config"], status=meta["status"], wall_time=meta["wall_time"])
+        if path.is_dir():
+            raise ResultsError(f"'{path}' is a folder; give the .npz file of a run inside it.")
+        if not zipfile.is_zipfile(path):
+            raise ResultsError(f"'{path}' is not a results file of rled_redundant (not an .npz archive: "
+                               f"{'empty' if path.stat().st_size == 0 else 'truncated or another format'}); "
+                               "give the .npz written by `rled-redundant run`.")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                if "meta" not in data.files:
+                    raise ResultsError(f"'{path}' is a NumPy archive but not a results file of rled_redundant "
+                                       "(no metadata); give the .npz written by `rled-redundant run`.")
+                meta = json.loads(str(data["meta"]))
+                if not isinstance(meta, dict) or not {"config", "status"} <= set(meta):
+                    raise ResultsError(f"'{path}': its metadata is incomplete (no config or status); the file was "
+                                       "not written by rled_redundant or was edited.")
+                groups = {attr: {} for attr in _GROUPS.values()}
+                for name in data.files:
+                    prefix, _, key = name.partition("__")
+                    if prefix in _GROUPS and key:
+                        groups[_GROUPS[prefix]][key] = data[name]
+                t = data["t"]
+                final = data["final_state"] if "final_state" in data.files else np.zeros(0)
+        except ResultsError:
+            raise
+        except ValueError as exc:
+            if "Object arrays" in str(exc):  # NumPy's message would point at unpickling: never do that
+                raise ResultsError(f"'{path}' is not a results file of rled_redundant: it holds Python objects, "
+                                   "which a results file never does; give the .npz written by `rled-redundant run`.") \
+                    from None
+            raise ResultsError(f"'{path}' cannot be read as a results file ({type(exc).__name__}: {exc}); it may be "
+                               "truncated. Run the scenario again to write it anew.") from None
+        except (OSError, zipfile.BadZipFile, json.JSONDecodeError, KeyError, EOFError) as exc:
+            raise ResultsError(f"'{path}' cannot be read as a results file ({type(exc).__name__}: {exc}); it may be "
+                               "truncated. Run the scenario again to write it anew.") from None
+        return cls(t=t, signals=groups["signals"], config=meta["config"], status=meta["status"],
+                   wall_time=float(meta.get("wall_time", 0.0)), peaks=groups["peaks"], means=groups["means"],
+                   local_errors=groups["local_errors"], final_state=final)

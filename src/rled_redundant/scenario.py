@@ -1,23 +1,30 @@
-"""Scenarios: everything one run needs, as data (a TOML file or Python dataclasses).
+"""Scenarios: everything one run needs, as data (a TOML file, or the same tables in Python).
 
-A :class:`Scenario` names the robot, the motors, the plant's friction and disturbances,
-the known model's perturbation, the reference, the subtask, the controller with its gains,
-the initial state and the integration. :func:`build` turns it into a plant, a controller
-and an initial state; :func:`run` simulates it. The paper's scenario ships as
-``scenarios/paper.toml`` (``load_scenario("paper")``); :func:`paper_scenario` gives its
-variants (the three subtask cases, the baseline, the literal reading).
+A :class:`Scenario` holds the tables of a scenario file — ``robot``, ``motors``, ``plant``,
+``known_model``, ``reference``, ``subtask``, ``controller``, ``initial``, ``simulation``,
+``sweep`` — each checked on construction against the parameters dataclass that declares it
+(:mod:`rled_redundant.schema`): a key it does not take, a value of the wrong type, range or
+size is an error that names the key. :func:`build` turns it into a closed loop for the engine
+(:class:`~rled_redundant.engine.compose.System`) and its initial state; :func:`run` simulates
+it. The paper's scenario ships as ``scenarios/paper.toml`` (``load_scenario("paper")``);
+:func:`paper_scenario` gives its variants (the three subtask cases, the baseline, the
+literal reading).
+
+A reference, subtask or controller ``kind`` is a shipped name, or a user's own law:
+``"my_laws.py:my_subtask"`` (a file, relative to the scenario's folder) or
+``"my_package.laws:my_subtask"`` (a module) — a subtask function ``(q, q̇, known, p) -> (g, ġ)``
+whose other keys become ``p``, or a :class:`~rled_redundant.controllers.ControllerKind`.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import copy
 import enum
-import math
 import sys
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
@@ -26,35 +33,49 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from ._products import dot
-from .adaptation import Modifications
-from .controllers import CurrentLoopGains, ProposedController, TaskSpaceGains, TorqueLevelController
-from .controllers.proposed import CurrentFeedforward
-from .controllers.task_space import network_input_dim, task_space_terms
+from .controllers import BASELINE_TORQUE, CONTROLLERS, Context, ControllerKind, pose_task, position_task
+from .controllers.task_space import TaskTerms
+from .engine.compose import Component, System, compose, interpreted
+from .engine.simulate import SimulationOptions, simulate
 from .exceptions import ParameterError, ScenarioError
 from .model import InertialPerturbation, RobotModel, TaskKind
-from .motors import MotorParameters
-from .plant import Disturbance, Friction, FrictionKind, RLEDPlant
-from .rbf import GaussianForm, RBFNetwork
-from .redundancy import (
-    CallableSubtask, Case3Variant, JointLimitAvoidance, ManipulabilityGradient, NoSubtask, paper_case3,
+from .motors import MotorSpec, known_motor_values, motor_values
+from .plant import (
+    PlantSpec, RLEDSignals, RLEDState, TorqueSignals, TorqueState, plant_values, rled_measure,
+    rled_plant, torque_measure, torque_plant,
 )
-from .reference import CircleReference, PoseReference, SinusoidReference
-from .rotations import rpy_matrix
+from .redundancy import SUBTASKS, Subtask, SubtaskKind
+from .reference import REFERENCES, OrientationSpec, exp_turning, orientation_values
 from .results import Results
-from .simulator import SimulationOptions, simulate
+from .userlaws import is_user_kind, load_object
+from .userlaws import values as user_values
+from .schema import NONNEGATIVE, POSITIVE, Parameters, numbers, param, sized, to_plain
 
 __all__ = [
-    "RobotSpec", "MotorSpec", "PlantSpec", "ReferenceSpec", "SubtaskSpec", "NetworkSpec",
-    "ControllerSpec", "InitialSpec", "Scenario", "Setup", "StartKind", "ControllerKind",
-    "load_scenario", "scenario_from_dict", "shipped_scenarios", "build", "run", "paper_scenario",
-    "PAPER_CASES", "SweepSpec",
+    "RobotSpec", "ReferenceSpec", "SubtaskSpec", "ControllerSpec", "InitialSpec", "SweepSpec", "Scenario", "Setup",
+    "StartKind", "load_scenario", "scenario_from_dict", "shipped_scenarios", "scenario_descriptions", "build", "run",
+    "paper_scenario", "PAPER_CASES", "SECTIONS",
 ]
 
 
-class ControllerKind(enum.Enum):
-    PROPOSED = "proposed"
-    BASELINE = "baseline"
+@dataclass(frozen=True, kw_only=True)
+class RobotSpec(Parameters):
+    """The arm: a URDF (a path, relative to the scenario's folder, or a shipped name), its tip
+    frame, its task and gravity."""
+
+    urdf: str = param("planar_3r", shape=None, doc="a URDF file or a shipped robot name (planar_3r, panda, ur5, …)")
+    tip_frame: str = param("tool", shape=None, doc="the frame whose task coordinates are controlled")
+    task: TaskKind = param("planar", shape=None, doc="'planar' (x–y), 'position' (3-D) or 'pose' (position and orientation)")
+    gravity: tuple = param((0.0, 0.0, -9.81), shape=(3,), unit="m/s²", doc="gravity in the world frame")
+    locked_joints: tuple = param((), shape=None, doc="joints held at 0 (e.g. a gripper's fingers)")
+    allow_no_redundancy: bool = param(False, shape=None, doc="run a task with as many coordinates as joints")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        locked = self.locked_joints
+        if isinstance(locked, str) or not all(isinstance(j, str) for j in locked):
+            raise ParameterError(f"{self.key()}.locked_joints = {locked!r}: give a list of joint names.")
+        object.__setattr__(self, "locked_joints", tuple(locked))
 
 
 class StartKind(enum.Enum):
@@ -68,547 +89,278 @@ class StartKind(enum.Enum):
 
 
 @dataclass(frozen=True, kw_only=True)
-class RobotSpec:
-    """Attributes: urdf (a path or a shipped name), tip_frame, task ("planar", "position",
-    "pose"), gravity [m/s²], locked_joints, allow_no_redundancy."""
+class InitialSpec(Parameters):
+    """The start: on the path (moving with it), at rest on it, or at rest off it."""
 
-    urdf: str = "planar_3r"
-    tip_frame: str = "tool"
-    task: str = "planar"
-    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
-    locked_joints: tuple[str, ...] = ()
-    allow_no_redundancy: bool = False
-
-    def model(self) -> RobotModel:
-        task = _enum(TaskKind, self.task, "robot.task")
-        return RobotModel.from_urdf(self.urdf, self.tip_frame, task, gravity=self.gravity,
-                                    locked_joints=self.locked_joints, allow_no_redundancy=self.allow_no_redundancy)
-
-    def from_urdf_kwargs(self) -> dict:
-        return {"urdf": self.urdf, "tip_frame": self.tip_frame, "task": self.task,
-                "gravity": list(self.gravity), "locked_joints": list(self.locked_joints)}
+    kind: StartKind = param("on_path", shape=None, doc="'on_path', 'rest_on_path' or 'rest_offset'")
+    offset: float = param(0.05, unit="m", doc="rest_offset: the tip's distance from z_d(0)", check=NONNEGATIVE)
+    direction: tuple | None = param(None, shape=("m",), optional=True,
+                                    doc="rest_offset: its direction in task space (none: minus the last coordinate)")
+    q_guess: tuple | None = param(None, shape=("n",), unit="rad", optional=True,
+                                  doc="seeds the inverse kinematics (chooses the arm's branch)")
 
 
 @dataclass(frozen=True, kw_only=True)
-class MotorSpec:
-    """The true motors, per joint or one value for all; ``size_from_urdf`` sizes them from
-    the URDF's effort and velocity limits instead (then the four constants are ignored).
-    The known (controller's) motors are the true ones times the ``known_scale`` factors.
-
-    Attributes: inductance [H], resistance [Ω], torque_constant [N·m/A],
-    back_emf_constant [V·s/rad], voltage_limit [V], current_limit [A],
-    supply_voltage [V], peak_current [A], electrical_time_constant [s] (for sizing),
-    known_scale {parameter: factor}."""
-
-    inductance: float | tuple[float, ...] = 5.0
-    resistance: float | tuple[float, ...] = 1.0
-    torque_constant: float | tuple[float, ...] = 2.0
-    back_emf_constant: float | tuple[float, ...] = 0.2
-    voltage_limit: float | None = None
-    current_limit: float | None = None
-    size_from_urdf: bool = False
-    supply_voltage: float = 48.0
-    peak_current: float = 10.0
-    electrical_time_constant: float = 0.002
-    known_scale: dict = field(default_factory=dict)
-
-    def true_motors(self, model: RobotModel) -> MotorParameters:
-        n = model.n
-        if self.size_from_urdf:
-            m = MotorParameters.sized_from_limits(
-                model.effort_limits, model.velocity_limits, supply_voltage=self.supply_voltage,
-                electrical_time_constant=self.electrical_time_constant, peak_current=self.peak_current)
-        else:
-            vec = lambda x: np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy()  # noqa: E731
-            try:
-                m = MotorParameters(inductance=vec(self.inductance), resistance=vec(self.resistance),
-                                    torque_constant=vec(self.torque_constant),
-                                    back_emf_constant=vec(self.back_emf_constant))
-            except ValueError as exc:
-                raise ScenarioError(f"[motors]: {exc}") from None
-        lim = lambda x: None if x is None else np.full(n, float(x))  # noqa: E731
-        return m.with_limits(voltage_limit=lim(self.voltage_limit), current_limit=lim(self.current_limit))
-
-    def known_motors(self, true: MotorParameters) -> MotorParameters:
-        allowed = {"inductance", "resistance", "torque_constant", "back_emf_constant"}
-        bad = set(self.known_scale) - allowed
-        if bad:
-            raise ScenarioError(f"[motors.known_scale] has unknown keys {sorted(bad)}; allowed: {sorted(allowed)}.")
-        return true.scaled(**self.known_scale).with_limits()
-
-
-@dataclass(frozen=True, kw_only=True)
-class PlantSpec:
-    """Friction (b1 [N·m], b2 [N·m·s/rad], kind) and the disturbances T_d [N·m] and K_d [V],
-    each ``{frequencies = [...], sine = [[...]], cosine = [[...]]}`` (see :class:`Disturbance`)."""
-
-    coulomb_friction: float = 0.0
-    viscous_friction: float = 0.0
-    friction_kind: str = "aligned"
-    torque_disturbance: dict | None = None
-    voltage_disturbance: dict | None = None
-
-    def build(self, model: RobotModel, motors: MotorParameters | None) -> RLEDPlant:
-        def dist(d, label):
-            if d is None:
-                return None
-            try:
-                return Disturbance(**d)
-            except (TypeError, ValueError) as exc:
-                raise ScenarioError(f"[plant.{label}]: {exc}") from None
-        return RLEDPlant(model, motors,
-                         friction=Friction(coulomb=self.coulomb_friction, viscous=self.viscous_friction,
-                                           kind=_enum(FrictionKind, self.friction_kind, "plant.friction_kind")),
-                         torque_disturbance=dist(self.torque_disturbance, "torque_disturbance"),
-                         voltage_disturbance=dist(self.voltage_disturbance, "voltage_disturbance"))
-
-
-@dataclass(frozen=True, kw_only=True)
-class ReferenceSpec:
-    """The position reference: ``kind = "sinusoid"`` (center, amplitude [m], frequency
-    [rad/s], phase [rad]) or ``kind = "circle"`` (center, radius [m], frequency [Hz],
-    normal, radius2 [m] for an ellipse, phase [rad]); ``relative_to_start`` adds the tip's
-    position at ``initial.q_guess`` to the centre.
-
-    For a pose task (``robot.task = "pose"``), the orientation (see :class:`PoseReference`):
-    ``orientation`` roll, pitch, yaw of R_d(0) [rad] (world frame; omitted: the tip's
-    orientation at ``initial.q_guess``), turning about ``rotation_axis`` (world) at
-    ``rotation_rate`` [rad/s] plus an oscillation of ``rotation_amplitude`` [rad] at
-    ``rotation_frequency`` [Hz]."""
-
-    kind: str = "sinusoid"
-    center: tuple[float, ...] = (0.45, 0.57)
-    amplitude: tuple[float, ...] = (0.2, 0.2)
-    frequency: Any = (0.5, 1.0)
-    phase: Any = (0.0, -math.pi / 2.0)
-    radius: float = 0.1
-    radius2: float | None = None
-    normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    relative_to_start: bool = False
-    orientation: tuple[float, float, float] | None = None
-    rotation_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    rotation_rate: float = 0.0
-    rotation_amplitude: float = 0.0
-    rotation_frequency: float = 0.0
-
-    def build(self, start_position: np.ndarray | None = None, *, start_rotation: np.ndarray | None = None,
-              task: TaskKind | str | None = None):
-        """The reference; for a pose ``task`` a :class:`PoseReference` whose R_d(0) defaults to
-        ``start_rotation``."""
-        task = None if task is None else _enum(TaskKind, task, "robot.task")
-        pose = task is TaskKind.POSE
-        if not pose and (self.orientation is not None or self.rotation_rate or self.rotation_amplitude):
-            raise ScenarioError("[reference] orientation and rotation_* describe an orientation: they apply to "
-                                "robot.task = 'pose' only; remove them or change the task.")
-        center = np.asarray(self.center, dtype=float)
-        if self.relative_to_start:
-            if start_position is None:
-                raise ScenarioError("[reference] relative_to_start needs the start position of the tip.")
-            if center.shape != np.shape(start_position):
-                raise ScenarioError(f"[reference] center has {center.size} entries but the tip position has "
-                                    f"{np.size(start_position)}; give reference.center with {np.size(start_position)}.")
-            center = center + start_position
-        try:
-            if self.kind == "sinusoid":
-                position = SinusoidReference(center=center, amplitude=self.amplitude, frequency=self.frequency,
-                                             phase=self.phase)
-            elif self.kind == "circle":
-                if center.size != 3:
-                    raise ScenarioError(f"[reference] a circle needs reference.center with 3 entries [m], got "
-                                        f"{center.size} ({center.tolist()}).")
-                if np.size(self.frequency) != 1:
-                    raise ScenarioError(f"[reference] a circle needs one reference.frequency [Hz], got "
-                                        f"{self.frequency!r} (the sinusoid's default if it was left out).")
-                position = CircleReference(center=center, radius=self.radius, frequency=float(self.frequency),
-                                           normal=self.normal, radius2=self.radius2,
-                                           phase=float(np.ravel(self.phase)[0]))
-            else:
-                raise ScenarioError(f"[reference] kind = '{self.kind}' is not known; use 'sinusoid' or 'circle'.")
-            if not pose:
-                reference = position
-            else:
-                R0 = (rpy_matrix(*self.orientation) if self.orientation is not None
-                      else np.eye(3) if start_rotation is None else np.asarray(start_rotation, dtype=float))
-                reference = PoseReference(position=position, rotation=R0, axis=self.rotation_axis,
-                                          rate=self.rotation_rate, amplitude=self.rotation_amplitude,
-                                          frequency=self.rotation_frequency)
-        except ScenarioError:
-            raise
-        except (ValueError, TypeError) as exc:  # ParameterError is a ValueError
-            raise ScenarioError(f"[reference]: {exc}") from None
-        if task is not None and reference.dimension != task.dimension:
-            raise ScenarioError(
-                f"[reference] gives {reference.dimension} coordinates but robot.task = '{task.value}' has "
-                f"m = {task.dimension}; give reference.center (and amplitude, frequency, phase) with "
-                f"{min(task.dimension, 3)} entries, or kind = 'circle' for a 3-D task.")
-        return reference
-
-
-@dataclass(frozen=True, kw_only=True)
-class SubtaskSpec:
-    """``kind``: "none" (g1), "manipulability" (g2, eq. 48), "case3_text" / "case3_gradient"
-    (g3, eq. 49, the two readings), "joint_limits"; ``gain`` for the last ones; "callable"
-    with ``function(model, q, q̇) -> (g, ġ)`` [rad/s, rad/s²] (Python API only: a TOML file
-    cannot hold a function)."""
-
-    kind: str = "none"
-    gain: float = 1.0
-    function: Callable | None = None
-
-    def build(self):
-        if self.kind == "callable" or self.function is not None:
-            if self.kind != "callable" or not callable(self.function):
-                raise ScenarioError("[subtask] kind = 'callable' needs subtask.function, a Python callable "
-                                    "(model, q, q̇) -> (g, ġ), and a function needs kind = 'callable'.")
-            return CallableSubtask(self.function, label=getattr(self.function, "__name__", "callable"))
-        kinds = {
-            "none": lambda: NoSubtask(),
-            "manipulability": lambda: ManipulabilityGradient(gain=self.gain),
-            "case3_text": lambda: paper_case3(Case3Variant.TEXT),
-            "case3_gradient": lambda: paper_case3(Case3Variant.GRADIENT),
-            "joint_limits": lambda: JointLimitAvoidance(gain=self.gain),
-        }
-        if self.kind not in kinds:
-            raise ScenarioError(f"[subtask] kind = '{self.kind}' is not known; use one of {sorted([*kinds, 'callable'])}.")
-        return kinds[self.kind]()
-
-
-@dataclass(frozen=True, kw_only=True)
-class NetworkSpec:
-    """An RBF network: ``nodes`` centres on the input-space diagonal from ``low`` to ``high``,
-    width σ, Gaussian ``form`` ("2sigma2" or "sigma2"), and the input scaling: "raw" (the
-    paper) or a list of per-input factors."""
-
-    nodes: int = 5
-    low: float = -2.0
-    high: float = 2.0
-    width: float = 0.2
-    form: str = "2sigma2"
-    input_scale: Any = "raw"
-
-    def build(self, dim: int, key: str = "controller.network") -> RBFNetwork:
-        scale = 1.0 if self.input_scale == "raw" else np.asarray(self.input_scale, dtype=float)
-        if not isinstance(scale, float) and scale.shape not in ((), (dim,)):
-            raise ScenarioError(f"[{key}] input_scale needs {dim} factors, got {scale.shape}.")
-        return RBFNetwork.diagonal(self.nodes, dim, low=self.low, high=self.high, width=self.width,
-                                   input_scale=scale, form=_enum(GaussianForm, self.form, f"{key}.form"))
-
-
-@dataclass(frozen=True, kw_only=True)
-class ControllerSpec:
-    """The controller and every gain (see :class:`TaskSpaceGains`, :class:`CurrentLoopGains`,
-    :class:`Modifications`). ``baseline_plant`` says where the baseline runs: "rled" (through
-    the static motor model) or "torque" (the ideal torque-driven arm it was designed for)."""
-
-    kind: str = "proposed"
-    alpha: tuple[float, ...] = (5.0, 10.0)
-    K1: float | tuple[float, ...] = 100.0
-    gamma_W: float = 1.0
-    gamma_phi: float = 1.0
-    gamma_delta: float = 1.0
-    delta0: float = 1.0
-    phi0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-    Kd1: float | tuple[float, ...] = 0.5
-    gamma_W1: float = 1.0
-    gamma_psi: float = 1.0
-    gamma_delta1: float = 1.0
-    delta1_0: float = 1.0
-    psi0: tuple[float, float] = (0.0, 0.0)
-    network: NetworkSpec = field(default_factory=NetworkSpec)
-    current_network: NetworkSpec = field(default_factory=NetworkSpec)
-    modifications: Modifications = field(default_factory=Modifications)
-    feedforward: str = "none"
-    filter_time_constant: float = 1e-3
-    baseline_plant: str = "rled"
-
-
-@dataclass(frozen=True, kw_only=True)
-class InitialSpec:
-    """``kind``: "on_path", "rest_on_path" or "rest_offset"; ``offset`` [m] and its
-    ``direction`` (unit vector in task space) for the last; ``q_guess`` [rad] seeds the
-    inverse kinematics (the arm's branch)."""
-
-    kind: str = "on_path"
-    offset: float = 0.05
-    direction: tuple[float, ...] | None = None
-    q_guess: tuple[float, ...] | None = None
-
-
-@dataclass(frozen=True, kw_only=True)
-class SweepSpec:
+class SweepSpec(Parameters):
     """What a Monte Carlo sweep (``rled-redundant sweep``, :mod:`rled_redundant.sweep`) draws:
     the TRUE plant varies, the controller's known model and motors stay as the scenario says.
     Each range is ``[low, high]`` (or one number: fixed), drawn uniformly and independently
-    per link or per joint: ``mass``, ``inertia`` factors on each link's mass and rotational
-    inertia (the payload link excepted) [-]; ``payload`` the payload mass [kg];
-    ``inductance``, ``resistance``, ``torque_constant``, ``back_emf_constant`` factors on each
-    true motor's constant [-]; ``torque_disturbance``, ``voltage_disturbance`` factors on T_d
-    and K_d [-]. ``controllers``: those run on every draw. The defaults are for the paper:
-    ±20 % links, a 0–2 kg payload, ±10 % motors, disturbances ×0.5–1.5."""
+    per link or per joint. The defaults are for the paper: ±20 % links, a 0–2 kg payload,
+    ±10 % motors, disturbances ×0.5–1.5."""
 
-    mass: tuple[float, float] = (0.8, 1.2)
-    inertia: tuple[float, float] = (0.8, 1.2)
-    payload: tuple[float, float] = (0.0, 2.0)
-    inductance: tuple[float, float] = (0.9, 1.1)
-    resistance: tuple[float, float] = (0.9, 1.1)
-    torque_constant: tuple[float, float] = (0.9, 1.1)
-    back_emf_constant: tuple[float, float] = (0.9, 1.1)
-    torque_disturbance: tuple[float, float] = (0.5, 1.5)
-    voltage_disturbance: tuple[float, float] = (0.5, 1.5)
-    controllers: tuple[str, ...] = ("proposed", "baseline")
+    mass: tuple = param((0.8, 1.2), shape=(2,), doc="factor on each link's mass", check=POSITIVE)
+    inertia: tuple = param((0.8, 1.2), shape=(2,), doc="factor on each link's rotational inertia", check=POSITIVE)
+    payload: tuple = param((0.0, 2.0), shape=(2,), unit="kg", doc="the payload mass", check=NONNEGATIVE)
+    inductance: tuple = param((0.9, 1.1), shape=(2,), doc="factor on each true motor's L", check=POSITIVE)
+    resistance: tuple = param((0.9, 1.1), shape=(2,), doc="… R", check=POSITIVE)
+    torque_constant: tuple = param((0.9, 1.1), shape=(2,), doc="… K_m", check=POSITIVE)
+    back_emf_constant: tuple = param((0.9, 1.1), shape=(2,), doc="… k_v", check=POSITIVE)
+    torque_disturbance: tuple = param((0.5, 1.5), shape=(2,), doc="factor on T_d", check=NONNEGATIVE)
+    voltage_disturbance: tuple = param((0.5, 1.5), shape=(2,), doc="factor on K_d", check=NONNEGATIVE)
+    controllers: tuple = param(("proposed", "baseline"), shape=None, doc="the controllers run on every draw")
 
     RANGES = ("mass", "inertia", "payload", "inductance", "resistance", "torque_constant", "back_emf_constant",
               "torque_disturbance", "voltage_disturbance")
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         for name in self.RANGES:
             value = getattr(self, name)
-            pair = (value, value) if isinstance(value, (int, float)) else tuple(value)
-            if len(pair) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in pair):
-                raise ParameterError(f"sweep.{name} = {value!r}: give [low, high] (two numbers) or one number.")
-            low, high = float(pair[0]), float(pair[1])
-            positive = name not in ("payload", "torque_disturbance", "voltage_disturbance")
-            if low > high or (low <= 0.0 if positive else low < 0.0):
-                raise ParameterError(f"sweep.{name} = [{low}, {high}]: need low <= high and low "
-                                     f"{'> 0 (a factor)' if positive else '>= 0'}.")
-            object.__setattr__(self, name, (low, high))
-        kinds = [k.value for k in ControllerKind]
+            pair = (value, value) if isinstance(value, float) else tuple(value)
+            if len(pair) != 2 or pair[0] > pair[1]:
+                raise ParameterError(f"{self.key()}.{name} = {value!r}: give [low, high] with low <= high, or one number.")
+            object.__setattr__(self, name, (float(pair[0]), float(pair[1])))
         controllers = (self.controllers,) if isinstance(self.controllers, str) else tuple(self.controllers)
-        if not controllers or any(c not in kinds for c in controllers) or len(set(controllers)) != len(controllers):
-            raise ParameterError(f"sweep.controllers = {list(controllers)}: name each of {kinds} at most once, "
-                                 "and at least one.")
+        if not controllers or any(c not in CONTROLLERS for c in controllers) or len(set(controllers)) != len(controllers):
+            raise ParameterError(f"{self.key()}.controllers = {list(controllers)}: name each of {sorted(CONTROLLERS)} "
+                                 "at most once, and at least one.")
         object.__setattr__(self, "controllers", controllers)
 
 
-@dataclass(frozen=True, kw_only=True)
-class Scenario:
-    """One run, all of it. See the module docstring."""
+# ---- the kinds: shipped names or a user's own laws
 
-    name: str = "scenario"
-    description: str = ""
-    robot: RobotSpec = field(default_factory=RobotSpec)
-    motors: MotorSpec = field(default_factory=MotorSpec)
-    plant: PlantSpec = field(default_factory=PlantSpec)
-    known_model: InertialPerturbation = field(default_factory=InertialPerturbation)
-    reference: ReferenceSpec = field(default_factory=ReferenceSpec)
-    subtask: SubtaskSpec = field(default_factory=SubtaskSpec)
-    controller: ControllerSpec = field(default_factory=ControllerSpec)
-    initial: InitialSpec = field(default_factory=InitialSpec)
-    simulation: SimulationOptions = field(default_factory=SimulationOptions)
-    sweep: SweepSpec = field(default_factory=SweepSpec)
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """The ``[reference]`` table: a ``kind`` (see :data:`~rled_redundant.reference.REFERENCES`)
+    and its keys, ``relative_to_start`` (the centre is relative to the tip at
+    ``initial.q_guess``), and for a pose task the orientation's keys
+    (:class:`~rled_redundant.reference.OrientationSpec`)."""
+
+    kind: str = "sinusoid"
+    params: Parameters = field(default_factory=lambda: REFERENCES["sinusoid"].params())
+    orientation: OrientationSpec = field(default_factory=OrientationSpec)
+    relative_to_start: bool = False
+    orientation_given: bool = False
+
+    @classmethod
+    def from_table(cls, table: dict, key: str = "reference") -> "ReferenceSpec":
+        table = dict(table)
+        kind = table.pop("kind", "sinusoid")
+        if kind not in REFERENCES:
+            raise ScenarioError(f"{key}.kind = {kind!r} is not known; use one of {sorted(REFERENCES)}.")
+        relative = table.pop("relative_to_start", False)
+        if not isinstance(relative, bool):
+            raise ScenarioError(f"{key}.relative_to_start = {relative!r}: give true or false.")
+        orientation_keys = {f for f, _, _ in OrientationSpec.fields_doc()}
+        own = {k: v for k, v in table.items() if k not in orientation_keys}
+        params_cls = REFERENCES[kind].params
+        allowed = {f for f, _, _ in params_cls.fields_doc()} | orientation_keys | {"kind", "relative_to_start"}
+        unknown = sorted(set(own) - allowed)
+        if unknown:
+            raise ScenarioError(f"Unknown key(s) {', '.join(f'{key}.{u}' for u in unknown)} for a {kind} reference; "
+                                f"[{key}] takes: {', '.join(sorted(allowed))}.")
+        orientation = {k: v for k, v in table.items() if k in orientation_keys}
+        return cls(kind=kind, params=params_cls.from_table(own, key),
+                   orientation=OrientationSpec.from_table(orientation, key), relative_to_start=relative,
+                   orientation_given=bool(orientation))
+
+
+@dataclass(frozen=True)
+class SubtaskSpec:
+    """The ``[subtask]`` table: a ``kind`` (see :data:`~rled_redundant.redundancy.SUBTASKS`,
+    or a user's function ``"file.py:name"``) and its keys."""
+
+    kind: str = "none"
+    params: Any = None
+    user: SubtaskKind | None = None
+
+    @classmethod
+    def from_table(cls, table: dict, key: str = "subtask", where: Path | None = None) -> "SubtaskSpec":
+        table = dict(table)
+        kind = table.pop("kind", "none")
+        if is_user_kind(kind):
+            law = load_object(kind, where, f"{key}.kind")
+            if not callable(law):
+                raise ScenarioError(f"{key}.kind = '{kind}' is not a function (q, q̇, known, p) -> (g, ġ).")
+            values = {k: numbers(v, f"{key}.{k}") for k, v in table.items()}
+            return cls(kind=kind, params=values, user=SubtaskKind(name=kind, law=law,
+                                                                  values=lambda spec, model: user_values(values)))
+        if kind not in SUBTASKS:
+            raise ScenarioError(f"{key}.kind = {kind!r} is not known; use one of {sorted(SUBTASKS)}, or a function of "
+                                "yours as 'file.py:name'.")
+        return cls(kind=kind, params=SUBTASKS[kind].params.from_table(table, key))
+
+    def subtask_kind(self) -> SubtaskKind:
+        return self.user if self.user is not None else SUBTASKS[self.kind]
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """The ``[controller]`` table: a ``kind`` (see :data:`~rled_redundant.controllers.CONTROLLERS`,
+    or a user's ``ControllerKind`` as ``"file.py:NAME"``), its gains, and ``baseline_plant``
+    ("rled": the baseline meets the motors through the static motor model; "torque": it runs
+    on the torque-driven arm it was designed for). Gains of another shipped kind may stay in
+    the table (one file for both controllers); they are listed in :attr:`unused`."""
+
+    kind: str = "proposed"
+    gains: Parameters = field(default_factory=lambda: CONTROLLERS["proposed"].gains())
+    baseline_plant: str = "rled"
+    unused: tuple = ()
+    user: ControllerKind | None = None
+
+    @classmethod
+    def from_table(cls, table: dict, key: str = "controller", where: Path | None = None) -> "ControllerSpec":
+        table = dict(table)
+        kind = table.pop("kind", "proposed")
+        plant = table.pop("baseline_plant", "rled")
+        if plant not in ("rled", "torque"):
+            raise ScenarioError(f"{key}.baseline_plant = {plant!r}: use 'rled' or 'torque'.")
+        user = None
+        if is_user_kind(kind):
+            user = load_object(kind, where, f"{key}.kind")
+            if not isinstance(user, ControllerKind):
+                raise ScenarioError(f"{key}.kind = '{kind}' is not a ControllerKind.")
+            gains_cls = user.gains
+        elif kind in CONTROLLERS:
+            gains_cls = CONTROLLERS[kind].gains
+        else:
+            raise ScenarioError(f"{key}.kind = {kind!r} is not known; use one of {sorted(CONTROLLERS)}, or a "
+                                "ControllerKind of yours as 'file.py:NAME'.")
+        own_keys = {f for f, _, _ in gains_cls.fields_doc()}
+        any_keys = set().union(*({f for f, _, _ in k.gains.fields_doc()} for k in CONTROLLERS.values()))
+        unknown = sorted(set(table) - own_keys - any_keys)
+        if unknown:
+            raise ScenarioError(f"Unknown key(s) {', '.join(f'{key}.{u}' for u in unknown)}; a {kind} controller "
+                                f"takes: {', '.join(sorted(own_keys | {'kind', 'baseline_plant'}))}.")
+        gains = gains_cls.from_table({k: v for k, v in table.items() if k in own_keys}, key)
+        return cls(kind=kind, gains=gains, baseline_plant=plant, unused=tuple(sorted(set(table) - own_keys)),
+                   user=user)
+
+    def controller_kind(self) -> ControllerKind:
+        if self.user is not None:
+            return self.user
+        if self.kind == "baseline" and self.baseline_plant == "torque":
+            return BASELINE_TORQUE
+        return CONTROLLERS[self.kind]
+
+
+SECTIONS = ("robot", "motors", "plant", "known_model", "reference", "subtask", "controller", "initial", "simulation",
+            "sweep")
+_PLAIN = {"robot": RobotSpec, "motors": MotorSpec, "plant": PlantSpec, "known_model": InertialPerturbation,
+          "initial": InitialSpec, "simulation": SimulationOptions, "sweep": SweepSpec}
+
+
+class Scenario:
+    """One run, all of it: the tables of a scenario file, checked (see the module docstring).
+
+    ``Scenario(data, source)`` with ``data`` the tables (as :func:`tomllib.loads` gives them)
+    and ``source`` the file they came from (relative paths in them are relative to its
+    folder). The sections are read as their parameters objects: ``scenario.controller.gains.K1``.
+    """
+
+    def __init__(self, data: dict | None = None, source: str | Path | None = None) -> None:
+        data = copy.deepcopy(dict(data or {}))
+        self.source = None if source is None else Path(source)
+        top = {"name", "description", *SECTIONS}
+        unknown = sorted(set(data) - top)
+        if unknown:
+            raise ScenarioError(f"Unknown top-level key(s) {unknown} in the scenario; allowed: {sorted(top)}.")
+        for key in ("name", "description"):
+            if key in data and not isinstance(data[key], str):
+                raise ScenarioError(f"{key} = {data[key]!r}: give a string.")
+        self.data = data
+        where = self.folder
+        for key in SECTIONS:
+            table = data.get(key, {})
+            if not isinstance(table, dict):
+                raise ScenarioError(f"[{key}] must be a table, got {type(table).__name__} {table!r}.")
+        self.robot: RobotSpec = RobotSpec.from_table(data.get("robot", {}), "robot")
+        self.motors: MotorSpec = MotorSpec.from_table(data.get("motors", {}), "motors")
+        self.plant: PlantSpec = PlantSpec.from_table(data.get("plant", {}), "plant")
+        self.known_model: InertialPerturbation = InertialPerturbation.from_table(data.get("known_model", {}),
+                                                                                 "known_model")
+        self.reference = ReferenceSpec.from_table(data.get("reference", {}), "reference")
+        self.subtask = SubtaskSpec.from_table(data.get("subtask", {}), "subtask", where)
+        self.controller = ControllerSpec.from_table(data.get("controller", {}), "controller", where)
+        self.initial: InitialSpec = InitialSpec.from_table(data.get("initial", {}), "initial")
+        self.simulation: SimulationOptions = SimulationOptions.from_table(data.get("simulation", {}), "simulation")
+        self.sweep: SweepSpec = SweepSpec.from_table(data.get("sweep", {}), "sweep")
+
+    @property
+    def name(self) -> str:
+        return self.data.get("name", "scenario")
+
+    @property
+    def description(self) -> str:
+        return self.data.get("description", "")
+
+    @property
+    def folder(self) -> Path | None:
+        return None if self.source is None else self.source.parent
 
     def to_dict(self) -> dict:
-        return _to_plain(self)
+        return copy.deepcopy(self.data)
 
     def replace(self, **changes) -> "Scenario":
-        """A copy with nested changes: ``s.replace(**{"controller.K1": 50, "simulation.horizon": 5})``."""
-        out = self
+        """A copy with keys changed, named as in the file: ``s.replace(**{"controller.K1": 50,
+        "simulation.horizon": 5})``; a value may also be a parameters object (``robot=RobotSpec(…)``)."""
+        data = copy.deepcopy(self.data)
         for dotted, value in changes.items():
-            out = _replace_dotted(out, dotted.split("."), value)
-        return out
+            path = dotted.split(".")
+            if path[0] not in (*SECTIONS, "name", "description"):
+                raise ScenarioError(f"'{path[0]}' is not a section of a scenario; sections: {', '.join(SECTIONS)}.")
+            value = _table(value)
+            target = data
+            for part in path[:-1]:
+                target = target.setdefault(part, {})
+                if not isinstance(target, dict):
+                    raise ScenarioError(f"'{dotted}': {part} is not a table.")
+            if path[0] == "controller" and path[-1] == "kind" and isinstance(value, ControllerKind):
+                raise ScenarioError("controller.kind takes a name or 'file.py:NAME'.")
+            target[path[-1]] = value
+        return Scenario(data, self.source)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Scenario) and to_plain(self.data) == to_plain(other.data)
+
+    def __repr__(self) -> str:
+        return f"Scenario({self.name!r}{'' if self.source is None else f', from {str(self.source)!r}'})"
 
 
-@dataclass
-class Setup:
-    """What :func:`build` makes of a scenario."""
-
-    scenario: Scenario
-    plant: RLEDPlant
-    controller: Any
-    x0: np.ndarray
-    known_model: RobotModel
-    config: dict
+def _table(value):
+    """A parameters object (or nested ones) as the plain table a scenario file would hold."""
+    if isinstance(value, Parameters):
+        return {k: v for k, v in to_plain(value).items() if v is not None}
+    if isinstance(value, (ReferenceSpec, SubtaskSpec, ControllerSpec)):
+        raise ScenarioError("give the table's keys (e.g. {'kind': 'circle', 'radius': 0.1}), not a spec object.")
+    return to_plain(value) if isinstance(value, (tuple, list, np.ndarray, enum.Enum)) else value
 
 
-def build(scenario: Scenario) -> Setup:
-    """Plant, controller and initial state of ``scenario``."""
-    kind = _enum(ControllerKind, scenario.controller.kind, "controller.kind")
-    true_model = scenario.robot.model()
-    known_model = true_model.perturbed(scenario.known_model)
-    torque_plant = kind is ControllerKind.BASELINE and scenario.controller.baseline_plant == "torque"
-    if scenario.controller.baseline_plant not in ("rled", "torque"):
-        raise ScenarioError(f"[controller] baseline_plant = '{scenario.controller.baseline_plant}'; use 'rled' or 'torque'.")
-    true_motors = scenario.motors.true_motors(true_model)
-    known_motors = scenario.motors.known_motors(true_motors)
-    plant = scenario.plant.build(true_model, None if torque_plant else true_motors)
-    q_guess = _initial_guess(scenario, true_model)
-    start = true_model.tip_placement(q_guess)
-    reference = scenario.reference.build(start.translation[: min(true_model.m, 3)], start_rotation=start.rotation,
-                                         task=true_model.task)
-    subtask = scenario.subtask.build()
-    c = scenario.controller
-    m, n = true_model.m, true_model.n
-    try:
-        gains = TaskSpaceGains(alpha=c.alpha, K1=c.K1, gamma_W=c.gamma_W, gamma_phi=c.gamma_phi,
-                               gamma_delta=c.gamma_delta, delta0=c.delta0, phi0=c.phi0)
-        network = c.network.build(network_input_dim(m, n))
-        if kind is ControllerKind.PROPOSED:
-            current_gains = CurrentLoopGains(Kd1=c.Kd1, gamma_W1=c.gamma_W1, gamma_psi=c.gamma_psi,
-                                             gamma_delta1=c.gamma_delta1, delta1_0=c.delta1_0, psi0=c.psi0)
-            controller = ProposedController(
-                known_model, known_motors, reference, subtask, gains, current_gains, network,
-                c.current_network.build(4 * n, "controller.current_network"), c.modifications,
-                feedforward=_enum(CurrentFeedforward, c.feedforward, "controller.feedforward"),
-                filter_time_constant=c.filter_time_constant)
-        else:
-            controller = TorqueLevelController(known_model, reference, subtask, gains, network, c.modifications,
-                                               motor_model=None if torque_plant else known_motors)
-    except ParameterError as exc:
-        raise ScenarioError(f"[controller]: {exc}") from None
-    x0 = _initial_state(scenario, plant, controller, known_model, reference, subtask, gains.alpha, q_guess)
-    config = {"scenario": scenario.to_dict(), "robot": scenario.robot.from_urdf_kwargs(),
-              "controller": controller.to_dict(), "x0": x0.tolist()}
-    return Setup(scenario=scenario, plant=plant, controller=controller, x0=x0, known_model=known_model, config=config)
-
-
-def run(scenario: Scenario, *, progress: Callable[[float], None] | None = None) -> Results:
-    """Build and simulate ``scenario``."""
-    setup = build(scenario)
-    return simulate(setup.plant, setup.controller, setup.x0, scenario.simulation, config=setup.config,
-                    progress=progress)
-
-
-def _initial_guess(scenario: Scenario, model: RobotModel) -> np.ndarray:
-    if scenario.initial.q_guess is None:
-        return model.neutral()
-    q = np.asarray(scenario.initial.q_guess, dtype=float)
-    if q.shape != (model.n,):
-        raise ScenarioError(f"[initial] q_guess needs {model.n} joint angles, got {q.size}.")
-    return q
-
-
-def _initial_state(scenario, plant, controller, known, reference, subtask, alpha, q_guess) -> np.ndarray:
-    init = scenario.initial
-    kind = _enum(StartKind, init.kind, "initial.kind")
-    zd0 = reference.sample(0.0)[0]
-    model = plant.model
-    rotation = reference.orientation(0.0)[0] if model.task is TaskKind.POSE else None
-    position = zd0[:3] if model.task is TaskKind.POSE else zd0
-    q0 = model.inverse_kinematics(position, q_guess, rotation=rotation)
-    n = model.n
-    zeros = np.zeros(n)
-    if kind is StartKind.REST_OFFSET:
-        direction = np.asarray(init.direction if init.direction is not None else -np.eye(len(position))[-1],
-                               dtype=float)
-        direction = direction / math.sqrt(dot(direction, direction))  # compiled: BLAS rounds by processor
-        q0 = model.inverse_kinematics(position + init.offset * direction, q0, rotation=rotation)
-    _check_start(model, q0)
-    if kind in (StartKind.REST_OFFSET, StartKind.REST_ON_PATH):
-        return plant.initial_state(q0, zeros, zeros if plant.electric else None)
-    v0 = zeros
-    for _ in range(3):  # r(0) = 0: q̇ is the reference joint velocity (it depends on q̇ through ġ)
-        v0 = task_space_terms(known, reference, subtask, alpha, 0.0, q0, v0).vr
-    if not plant.electric:
-        return plant.initial_state(q0, v0)
-    probe = controller.evaluate(0.0, q0, v0, zeros, controller.initial_state(0.0, q0, v0, zeros), True)
-    current0 = probe.signals.get("I_d", zeros)
-    return plant.initial_state(q0, v0, current0)
-
-
-def _check_start(model: RobotModel, q0: np.ndarray) -> None:
-    """The controller needs J⁺ from the first instant: refuse a singular start by name."""
-    model.check_regular(q0, hint=(
-        "This is the initial configuration (inverse kinematics from initial.q_guess to the reference at t = 0): "
-        "change initial.q_guess (e.g. bend the elbow so the arm is neither stretched nor folded) or move the "
-        "reference (reference.center) so that its start is reached away from the singularity."))
-
-
-def _enum(cls, value, key):
-    try:
-        return cls(value)
-    except ValueError:
-        raise ScenarioError(f"[{key}] = '{value}' is not one of {[e.value for e in cls]}.") from None
-
-
-def _to_plain(obj):
-    if dataclasses.is_dataclass(obj):
-        return {f.name: _to_plain(getattr(obj, f.name)) for f in fields(obj)}
-    if isinstance(obj, enum.Enum):
-        return obj.value
-    if isinstance(obj, (list, tuple)):
-        return [_to_plain(x) for x in obj]
-    if isinstance(obj, dict):
-        return {str(k): _to_plain(v) for k, v in obj.items()}
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if callable(obj):  # a Python-API subtask function: recorded by name
-        return f"<callable {getattr(obj, '__module__', '?')}.{getattr(obj, '__qualname__', repr(obj))}>"
-    return obj
-
-
-def _replace_dotted(obj, path, value):
-    head = path[0]
-    names = {f.name for f in fields(obj)}
-    if head not in names:
-        raise ScenarioError(f"'{head}' is not a field of {type(obj).__name__}; fields: {sorted(names)}.")
-    if len(path) == 1:
-        return replace(obj, **{head: value})
-    return replace(obj, **{head: _replace_dotted(getattr(obj, head), path[1:], value)})
-
-
-_SECTIONS = {
-    "robot": RobotSpec, "motors": MotorSpec, "plant": PlantSpec, "known_model": InertialPerturbation,
-    "reference": ReferenceSpec, "subtask": SubtaskSpec, "controller": ControllerSpec,
-    "initial": InitialSpec, "simulation": SimulationOptions, "sweep": SweepSpec,
-}
-_NESTED = {("controller", "network"): NetworkSpec, ("controller", "current_network"): NetworkSpec,
-           ("controller", "modifications"): Modifications}
-_UNITS = {"horizon": "s", "dt": "s", "inductance": "H", "resistance": "Ω", "torque_constant": "N·m/A",
-          "back_emf_constant": "V·s/rad", "offset": "m", "radius": "m", "radius2": "m",
-          "frequency": "Hz for a circle, rad/s for a sinusoid", "amplitude": "m", "center": "m", "phase": "rad",
-          "gravity": "m/s²", "voltage_limit": "V", "current_limit": "A", "supply_voltage": "V",
-          "peak_current": "A", "electrical_time_constant": "s", "filter_time_constant": "s",
-          "rotation_rate": "rad/s", "rotation_amplitude": "rad", "rotation_frequency": "Hz",
-          "orientation": "rad", "q_guess": "rad", "coulomb_friction": "N·m", "viscous_friction": "N·m·s/rad",
-          "max_joint_velocity": "rad/s", "max_current": "A", "max_task_error": "m"}
-
-
-def _build_section(cls, data: dict, key: str):
-    if not isinstance(data, dict):
-        raise ScenarioError(f"[{key}] must be a table, got {type(data).__name__}.")
-    known = {f.name: f for f in fields(cls)}
-    unknown = set(data) - set(known)
-    if unknown:
-        raise ScenarioError(f"Unknown key(s) {', '.join(f'{key}.{u}' for u in sorted(unknown))} in the scenario; "
-                            f"[{key}] takes: {', '.join(sorted(known))}.")
-    kwargs = {}
-    for name, value in data.items():
-        sub = _NESTED.get((key, name))
-        if sub is not None:
-            value = _build_section(sub, value, f"{key}.{name}")
-        elif isinstance(value, list):
-            value = tuple(tuple(v) if isinstance(v, list) else v for v in value) if name not in (
-                "sine", "cosine", "frequencies") else value
-        if name in _UNITS and (isinstance(value, str) or (isinstance(value, tuple) and any(isinstance(v, str) for v in value))):
-            raise ScenarioError(f"{key}.{name} = {value!r}: give a number in {_UNITS[name]} (no unit string).")
-        kwargs[name] = value
-    missing = [f.name for f in known.values()
-               if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING and f.name not in kwargs]
-    if missing:
-        raise ScenarioError(f"[{key}] is missing {', '.join(f'{key}.{m}' for m in missing)}.")
-    try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"[{key}]: {exc}") from None
-
-
-def scenario_from_dict(data: dict) -> Scenario:
-    """A :class:`Scenario` from nested tables, rejecting unknown keys by name."""
-    top = {"name", "description", *_SECTIONS}
-    unknown = set(data) - top
-    if unknown:
-        raise ScenarioError(f"Unknown top-level key(s) {sorted(unknown)} in the scenario; allowed: {sorted(top)}.")
-    kwargs = {k: data[k] for k in ("name", "description") if k in data}
-    for key, cls in _SECTIONS.items():
-        if key in data:
-            kwargs[key] = _build_section(cls, data[key], key)
-    return Scenario(**kwargs)
+# ---- files
 
 
 def shipped_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in resources.files("rled_redundant.scenarios").iterdir() if p.name.endswith(".toml"))
+
+
+def scenario_descriptions() -> dict[str, str]:
+    """Each shipped scenario's one-line description (its ``description``)."""
+    out = {}
+    for name in shipped_scenarios():
+        text = resources.files("rled_redundant.scenarios").joinpath(f"{name}.toml").read_text()
+        out[name] = tomllib.loads(text).get("description", "")
+    return out
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -616,39 +368,56 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
     A file may start with ``extends = "paper"`` (a shipped name, or a path relative to the
     file): its tables then complete that scenario, key by key (nested tables too), so a
-    variant states only what it changes. Without ``extends``, every key left out takes the
-    default of its dataclass, which is not necessarily paper.toml's.
-    """
-    return scenario_from_dict(_scenario_data(name_or_path, ()))
+    variant states only what it changes. Without ``extends``, every key left out takes its
+    default (:mod:`rled_redundant.schema`), which is not necessarily paper.toml's."""
+    data, path = _scenario_data(name_or_path, ())
+    if not any(key in data for key in SECTIONS):
+        raise ScenarioError(f"{name_or_path} has no tables ([robot], [controller], …): an empty scenario would run "
+                            "every default. Give at least one table, or extends = \"paper\".")
+    return Scenario(data, path)
 
 
-def _scenario_data(name_or_path: str | Path, chain: tuple[str, ...]) -> dict:
-    """The tables of a scenario file, merged over those of the scenario it ``extends``."""
-    text, where = _scenario_text(name_or_path)
+def scenario_from_dict(data: dict, source: str | Path | None = None) -> Scenario:
+    """A :class:`Scenario` from nested tables, rejecting unknown keys by name."""
+    return Scenario(data, source)
+
+
+def _scenario_data(name_or_path: str | Path, chain: tuple[str, ...]) -> tuple[dict, Path | None]:
+    text, path = _scenario_text(name_or_path, chain)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{name_or_path} is not valid TOML: {exc}.") from None
+        raise ScenarioError(f"{path or name_or_path} is not valid TOML: {exc}.") from None
     base = data.pop("extends", None)
     if base is None:
-        return data
+        return data, path
     if not isinstance(base, str):
-        raise ScenarioError(f"{name_or_path}: extends = {base!r} must name a shipped scenario or a file.")
-    key = str(where or name_or_path)
-    if key in chain:
-        raise ScenarioError(f"Scenario files extend each other in a cycle: {' -> '.join((*chain, key))}.")
-    if where is not None and not Path(base).is_absolute() and (where.parent / base).exists():
-        base = where.parent / base
-    return _merged(_scenario_data(base, (*chain, key)), data)
+        raise ScenarioError(f"{path or name_or_path}: extends = {base!r} must name a shipped scenario or a file.")
+    where = str(path or name_or_path)
+    if where in chain:
+        raise ScenarioError(f"Scenario files extend each other in a cycle: {' -> '.join((*chain, where))}.")
+    if base.endswith(".toml") or "/" in base:
+        base_path = Path(base)
+        if not base_path.is_absolute():
+            base_path = (path.parent if path is not None else Path.cwd()) / base_path
+        if not base_path.is_file():
+            raise ScenarioError(f"{where}: extends = '{base}', but {base_path} does not exist (a path in extends is "
+                                "relative to the file that names it).")
+        base = base_path
+    merged, _ = _scenario_data(base, (*chain, where))
+    return _merged(merged, data), path
 
 
-def _scenario_text(name_or_path: str | Path) -> tuple[str, Path | None]:
+def _scenario_text(name_or_path: str | Path, chain=()) -> tuple[str, Path | None]:
     """The TOML text of a scenario file (and its path), or of a shipped one by name (None)."""
     path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
+    looks_like_file = path.suffix == ".toml" or len(path.parts) > 1 or isinstance(name_or_path, Path)
+    if looks_like_file or path.is_file():
         if not path.is_file():
-            raise ScenarioError(f"Scenario file not found: '{path}'. Shipped scenarios: {', '.join(shipped_scenarios())}.")
-        return path.read_text(), path
+            hint = " (it is a folder)" if path.is_dir() else ""
+            raise ScenarioError(f"Scenario file not found: '{path}'{hint}. Shipped scenarios: "
+                                f"{', '.join(shipped_scenarios())}.")
+        return path.read_text(), path.resolve()
     res = resources.files("rled_redundant.scenarios").joinpath(f"{name_or_path}.toml")
     if not res.is_file():
         raise ScenarioError(f"No shipped scenario '{name_or_path}' and no such file. "
@@ -662,6 +431,223 @@ def _merged(base: dict, over: dict) -> dict:
     for key, value in over.items():
         out[key] = _merged(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
     return out
+
+
+# ---- building a closed loop
+
+
+@dataclass
+class Setup:
+    """What :func:`build` makes of a scenario: the closed loop, its composition and its models."""
+
+    scenario: Scenario
+    system: System
+    true_model: RobotModel
+    known_model: RobotModel
+    config: dict
+
+    @property
+    def composition(self):
+        if not hasattr(self, "_composition"):
+            self._composition = compose(self.system)
+        return self._composition
+
+
+class _TaskValues(NamedTuple):
+    rotation: np.ndarray  # R_0 of a pose reference (identity for a position task)
+
+
+def _robot_model(spec: RobotSpec, where: Path | None) -> RobotModel:
+    urdf = spec.urdf
+    if where is not None and (urdf.endswith(".urdf") or "/" in urdf) and not Path(urdf).is_absolute():
+        urdf = str(where / urdf)
+    return RobotModel.from_urdf(urdf, spec.tip_frame, spec.task, gravity=spec.gravity,
+                                locked_joints=spec.locked_joints, allow_no_redundancy=spec.allow_no_redundancy)
+
+
+def build(scenario: Scenario) -> Setup:
+    """The closed loop of ``scenario`` (its plant, controller, reference, task, subtask and
+    initial state) for the engine."""
+    true_model = _robot_model(scenario.robot, scenario.folder)
+    known_model = true_model.perturbed(scenario.known_model)
+    n, m = true_model.n, true_model.m
+    ckind = scenario.controller.controller_kind()
+    torque_driven = ckind.output == "torque"
+    motors = None if torque_driven else motor_values(scenario.motors, true_model)
+    known_motors = None if torque_driven else known_motor_values(scenario.motors, true_model)
+    plant = Component(law=torque_plant if torque_driven else rled_plant,
+                      measure=torque_measure if torque_driven else rled_measure,
+                      state=TorqueState if torque_driven else RLEDState,
+                      signals=TorqueSignals if torque_driven else RLEDSignals,
+                      values=plant_values(scenario.plant, true_model, motors), name="torque" if torque_driven else "rled")
+
+    q_guess = _initial_guess(scenario, true_model)
+    start = true_model.tip_placement(q_guess)
+    pose = true_model.task is TaskKind.POSE
+    reference, orientation = _reference(scenario, true_model, start, pose)
+    task = Component(law=pose_task if pose else position_task, signals=TaskTerms,
+                     values=_TaskValues(rotation=orientation.rotation if pose else np.eye(3)),
+                     name=true_model.task.value)
+    skind = scenario.subtask.subtask_kind()
+    try:
+        subtask_values = skind.law_values(scenario.subtask.params, known_model)
+    except ParameterError as exc:
+        raise ScenarioError(str(exc)) from None
+    subtask = Component(law=skind.law, values=subtask_values, signals=Subtask, name=skind.name)
+
+    dims = {"n": n, "m": m}
+    context = Context(known=known_model, known_motors=known_motors, dims=dims)
+    gains = scenario.controller.gains
+    dims.update(ckind.dims(gains, context))
+    context = Context(known=known_model, known_motors=known_motors, dims=dims)
+    values = ckind.values(gains, context)
+    derived = None if ckind.lyapunov is None else _lyapunov(ckind, gains)
+    controller = Component(law=ckind.law, values=values, state=ckind.state, signals=ckind.signals,
+                           initial=ckind.initial(gains, values, dims), derived=derived, name=ckind.name)
+    system = System(plant=plant, controller=controller, reference=reference, task=task, subtask=subtask,
+                    known=known_model, dims=dims)
+    system = _with_start(scenario, system, true_model, q_guess, orientation if pose else None, ckind)
+    x0 = system.plant.initial
+    config = {"scenario": scenario.to_dict(), "source": None if scenario.source is None else str(scenario.source),
+              "robot": _robot_config(scenario, true_model), "controller": {"kind": ckind.name, "doc": ckind.doc},
+              "x0": {k: np.asarray(v).tolist() for k, v in x0._asdict().items()},
+              "unused_controller_keys": list(scenario.controller.unused)}
+    return Setup(scenario=scenario, system=system, true_model=true_model, known_model=known_model, config=config)
+
+
+def _robot_config(scenario: Scenario, model: RobotModel) -> dict:
+    """What a replay needs to rebuild the arm anywhere: the URDF's text when it is a file."""
+    spec = scenario.robot
+    out = {"urdf": spec.urdf, "tip_frame": spec.tip_frame, "task": spec.task.value, "gravity": list(spec.gravity),
+           "locked_joints": list(spec.locked_joints), "source": model.source}
+    if Path(model.source).suffix == ".urdf":
+        out["urdf_text"] = model.urdf_text
+        out["package_dirs"] = list(model.package_dirs)
+    return out
+
+
+def _lyapunov(ckind: ControllerKind, gains):
+    """The controller's Lyapunov function over the logged samples, with the plant's own M(q) and
+    L (whatever plant the run had: a sweep's draw is not the nominal one)."""
+    def derived(signals, plant):
+        robot, q = plant.robot, signals["q"]
+        M = np.stack([robot.mass_matrix(qk) for qk in q]) if len(q) else np.zeros((0, robot.n, robot.n))
+        L = plant.motors.inductance if plant.motors.inductance.size else np.zeros(robot.n)
+        if "e1" not in signals:
+            signals = {**signals, "e1": np.zeros((len(q), robot.n))}
+        return {"lyapunov": ckind.lyapunov(signals, M, L, gains)}
+    return derived
+
+
+def _reference(scenario: Scenario, model: RobotModel, start, pose: bool):
+    spec = scenario.reference
+    kind = REFERENCES[spec.kind]
+    if spec.orientation_given and not pose:
+        raise ScenarioError("[reference] orientation and rotation_* describe an orientation: they apply to "
+                            "robot.task = 'pose' only; remove them or change the task.")
+    params = spec.params
+    position_dim = 3 if pose else model.m
+    if spec.relative_to_start:
+        tip = start.translation[:position_dim]
+        center = np.asarray(params.center, dtype=float)
+        if center.size == 1:
+            center = np.full(position_dim, float(center))
+        if center.shape != tip.shape:
+            raise ScenarioError(f"reference.center has {center.size} entries but the tip position has {tip.size}; "
+                                f"give reference.center with {tip.size}.")
+        params = params.replace(center=tuple((center + tip).tolist()))
+    try:
+        position = kind.values(params, position_dim)
+    except ParameterError as exc:
+        raise ScenarioError(str(exc)) from None
+    dimension = np.size(kind.law(0.0, position).z_d)
+    if dimension != position_dim:
+        raise ScenarioError(f"[reference] gives {dimension} coordinates but robot.task = '{model.task.value}' needs "
+                            f"{position_dim} for the position; give reference.center (and amplitude, frequency, "
+                            f"phase) with {position_dim} entries, or kind = 'circle' for a 3-D task.")
+    if not pose:
+        return Component(law=kind.law, values=position, name=spec.kind), None
+    orientation = orientation_values(spec.orientation, start.rotation)
+    from .reference import PoseValues
+
+    return Component(law=kind.pose_law, values=PoseValues(position=position, orientation=orientation),
+                     name=f"pose {spec.kind}"), orientation
+
+
+def _initial_guess(scenario: Scenario, model: RobotModel) -> np.ndarray:
+    if scenario.initial.q_guess is None:
+        return model.neutral()
+    return sized(scenario.initial.q_guess, ("n",), {"n": model.n}, "initial.q_guess")
+
+
+def _with_start(scenario: Scenario, system: System, model: RobotModel, q_guess, orientation, ckind) -> System:
+    """The system with its plant and controller starting as ``initial.kind`` says (by inverse
+    kinematics to z_d(0); on the path, moving with the reference joint velocity and the
+    drives carrying I_d(0), which one evaluation of the closed loop gives), and the
+    controller's state settled on its first evaluation (its ``settle``)."""
+    init = scenario.initial
+    ref0 = system.reference.law(0.0, system.reference.values)
+    pose = orientation is not None
+    rotation = exp_turning(0.0, orientation) if pose else None
+    position = ref0.z_d[:3] if pose else ref0.z_d
+    q0 = model.inverse_kinematics(position, q_guess, rotation=rotation)
+    n = model.n
+    if init.kind is StartKind.REST_OFFSET:
+        direction = (sized(init.direction, ("m",), {"m": position.size}, "initial.direction")
+                     if init.direction is not None else -np.eye(position.size)[-1])
+        if not np.linalg.norm(direction) > 0:
+            raise ScenarioError("initial.direction must be a non-zero vector.")
+        q0 = model.inverse_kinematics(position + init.offset * direction / np.linalg.norm(direction), q0,
+                                      rotation=rotation)
+    model.check_regular(q0, hint=(
+        "This is the initial configuration (inverse kinematics from initial.q_guess to the reference at t = 0): "
+        "change initial.q_guess (e.g. bend the elbow so the arm is neither stretched nor folded) or move the "
+        "reference (reference.center) so that its start is reached away from the singularity."))
+    state = system.plant.state
+    zeros = np.zeros(n)
+    fields = {"q": q0, "v": zeros, "I": zeros} if "I" in state._fields else {"q": q0, "v": zeros}
+    system = _replace_component(system, "plant", initial=state(**fields))
+    if init.kind is StartKind.ON_PATH:
+        v0 = zeros
+        for _ in range(3):  # r(0) = 0: q̇ is the reference joint velocity v_r (which depends on q̇ through ġ)
+            signals = _first_signals(system)
+            if "r" not in signals:
+                break
+            v0 = v0 + signals["r"]
+            system = _replace_component(system, "plant", initial=state(**{**fields, "v": v0}))
+        signals = _first_signals(system)
+        if "I" in state._fields and "I_d" in signals:
+            system = _replace_component(system, "plant", initial=state(**{**fields, "v": v0, "I": signals["I_d"]}))
+    if ckind.settle is not None:  # whatever the start, e.g. a command filter at the desired current
+        signals = _first_signals(system)
+        system = _replace_component(system, "controller", initial=ckind.settle(system.controller.initial, signals))
+    return system
+
+
+def _replace_component(system: System, role: str, **changes) -> System:
+    from dataclasses import replace
+
+    return replace(system, **{role: replace(getattr(system, role), **changes)})
+
+
+def _first_signals(system: System) -> dict:
+    """The signals of one evaluation of the closed loop at t = 0 (the interpreted path)."""
+    comp = compose(system)
+    module = interpreted(comp)
+    s = comp.initial_state()
+    rate, row = np.zeros(comp.size), np.zeros(comp.row_size)
+    params = comp.params(system.known, system.plant.values.robot, SimulationOptions())
+    module.closed_loop(0.0, s, rate, row, True, params)
+    out = {}
+    for lay in comp.signal_layouts.values():
+        out.update({k: v[0] for k, v in lay.columns(row[None, :]).items()})
+    return out
+
+
+def run(scenario: Scenario, *, progress: Callable[[float], None] | None = None, engine: str = "auto") -> Results:
+    """Build and simulate ``scenario`` (see :func:`~rled_redundant.engine.simulate`)."""
+    setup = build(scenario)
+    return simulate(setup.system, scenario.simulation, config=setup.config, progress=progress, engine=engine)
 
 
 PAPER_CASES = {"g1": "none", "g2": "manipulability", "g3": "case3_text"}
@@ -678,14 +664,14 @@ def paper_scenario(case: str = "g1", controller: str = "proposed", *, variant: s
     """
     if case not in PAPER_CASES:
         raise ScenarioError(f"Unknown paper case '{case}'; the paper has {', '.join(PAPER_CASES)}.")
+    if variant not in ("reproduction", "literal"):
+        raise ScenarioError(f"Unknown variant '{variant}'; use 'reproduction' or 'literal'.")
     base = load_scenario("paper")
-    s = base.replace(**{"subtask.kind": PAPER_CASES[case], "controller.kind": controller,
-                        "initial.kind": start, "name": f"paper-{case}-{controller}"})
+    s = base.replace(**{"subtask.kind": PAPER_CASES[case], "controller.kind": controller, "initial.kind": start,
+                        "name": f"paper-{case}-{controller}"})
     if controller == "baseline":
         s = s.replace(**{"controller.feedforward": "none"})
     if variant == "literal":
-        s = s.replace(**{"controller.modifications": Modifications(), "controller.feedforward": "none",
+        s = s.replace(**{"controller.modifications": {}, "controller.feedforward": "none",
                          "name": f"paper-{case}-{controller}-literal"})
-    elif variant != "reproduction":
-        raise ScenarioError(f"Unknown variant '{variant}'; use 'reproduction' or 'literal'.")
     return s

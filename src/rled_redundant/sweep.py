@@ -40,11 +40,10 @@ import numpy as np
 
 from . import metrics
 from .exceptions import RledError
+from .engine.simulate import simulate
 from .model import InertialPerturbation, RobotModel
-from .plant import RLEDPlant
 from .results import COMPLETED
 from .scenario import Scenario, Setup, SweepSpec, build, load_scenario, scenario_from_dict
-from .simulator import simulate
 
 __all__ = ["Draw", "SweepError", "SweepProgress", "SweepResult", "draw", "build_draw", "run_draw", "sweep",
            "progress_bar", "read_csv", "error_figure", "CSV_NAME", "PARQUET_NAME", "PLOT_NAME", "METADATA_NAME"]
@@ -100,13 +99,22 @@ class Draw:
         out["voltage_disturbance"] = self.voltage_disturbance
         return out
 
-    def apply(self, plant: RLEDPlant) -> RLEDPlant:
-        """``plant`` with this draw's model, motors and disturbances (friction kept)."""
-        motors = None if plant.motors is None else plant.motors.scaled(
-            **{name: np.asarray(f) for name, f in self.motors.items()})
-        return RLEDPlant(plant.model.perturbed(self.perturbation()), motors, friction=plant.friction,
-                         torque_disturbance=plant.torque_disturbance.scaled(self.torque_disturbance),
-                         voltage_disturbance=plant.voltage_disturbance.scaled(self.voltage_disturbance))
+    def apply(self, setup: Setup) -> Setup:
+        """``setup`` with this draw's true plant: its model, motors and disturbances (friction kept;
+        the controller's known model and motors as they were)."""
+        values = setup.system.plant.values
+        motors = values.motors
+        if motors.inductance.size:
+            motors = motors._replace(**{name: getattr(motors, name) * np.asarray(f) for name, f in self.motors.items()})
+
+        def scaled(d, factor):
+            return d._replace(sine=d.sine * factor, cosine=d.cosine * factor)
+
+        values = values._replace(robot=setup.true_model.perturbed(self.perturbation()), motors=motors,
+                                 torque_disturbance=scaled(values.torque_disturbance, self.torque_disturbance),
+                                 voltage_disturbance=scaled(values.voltage_disturbance, self.voltage_disturbance))
+        system = replace(setup.system, plant=replace(setup.system.plant, values=values))
+        return replace(setup, system=system, true_model=values.robot)
 
 
 def _varied_links(model: RobotModel) -> list[str]:
@@ -141,9 +149,11 @@ def draw(spec: SweepSpec, model: RobotModel, seed: int, index: int) -> Draw:
                 torque_disturbance=td, voltage_disturbance=kd)
 
 
-def _as_scenario(scenario: Scenario | dict | str | Path) -> Scenario:
+def _as_scenario(scenario: Scenario | dict | tuple | str | Path) -> Scenario:
     if isinstance(scenario, Scenario):
         return scenario
+    if isinstance(scenario, tuple):  # (tables, source file): what the workers receive
+        return scenario_from_dict(*scenario)
     if isinstance(scenario, dict):
         return scenario_from_dict(scenario)
     return load_scenario(scenario)
@@ -158,15 +168,15 @@ def build_draw(scenario: Scenario | dict | str | Path, seed: int, index: int,
     if controller is not None:
         scenario = scenario.replace(**{"controller.kind": controller})
     setup = build(scenario)
-    d = draw(scenario.sweep, setup.plant.model, seed, index)
+    d = draw(scenario.sweep, setup.true_model, seed, index)
     # x0 stays valid: the inertials do not move the kinematics, and I(0) is the controller's
     config = {**setup.config, "sweep_draw": {"seed": int(seed), **d.columns(), "draw": d.index}}
-    return replace(setup, plant=d.apply(setup.plant), config=config), d
+    return replace(d.apply(setup), config=config), d
 
 
 def _metric_columns(m: int, n: int) -> list[str]:
     peaks = ("peak_current", "peak_voltage", "peak_current_after_1s", "peak_voltage_after_1s")
-    return [f"rmse_{i + 1}" for i in range(m)] + ["rmse_subtask"] + [f"{p}_{j + 1}" for p in peaks for j in range(n)]
+    return [f"l2_e_{i + 1}" for i in range(m)] + ["l2_e_N"] + [f"{p}_{j + 1}" for p in peaks for j in range(n)]
 
 
 def _columns(draw_columns: Iterable[str], m: int, n: int) -> list[str]:
@@ -177,25 +187,25 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
-def run_draw(scenario: Scenario | dict | str | Path, seed: int, index: int, controller: str) -> dict:
-    """One row of a sweep: draw ``index`` of ``seed`` run with ``controller``.
+def run_draw(scenario: Scenario | dict | str | Path, seed: int, index: int, controller: str,
+             engine: str = "interpreted") -> dict:
+    """One row of a sweep: draw ``index`` of ``seed`` run with ``controller`` on ``engine``.
 
-    Never raises for a run: a diverging run has the simulator's status, any exception
-    becomes ``status = "error: <type>: <message>"`` with the columns it did not reach NaN."""
+    Never raises for a run: a diverging run has the engine's status, any exception becomes
+    ``status = "error: <type>: <message>"`` with the columns it did not reach NaN."""
     started = time.perf_counter()
     row: dict = {"draw": int(index), "controller": controller, "seed": int(seed)}
     try:
         setup, d = build_draw(scenario, seed, index, controller)
         row.update(d.columns())
-        s = setup.scenario
-        results = simulate(setup.plant, setup.controller, setup.x0, s.simulation, config=setup.config)
-        values = {"rmse": metrics.rmse_per_coordinate(results), "peak_current": metrics.peak_abs(results, "I"),
-                  "peak_voltage": metrics.peak_abs(results, "U"),
-                  "peak_current_after_1s": metrics.peak_abs(results, "I", 1.0),
-                  "peak_voltage_after_1s": metrics.peak_abs(results, "U", 1.0)}
+        results = simulate(setup.system, setup.scenario.simulation, config=setup.config, engine=engine)
+        values = {"l2_e": metrics.l2_per_coordinate(results), "peak_current": metrics.peak(results, "I"),
+                  "peak_voltage": metrics.peak(results, "U"),
+                  "peak_current_after_1s": metrics.peak(results, "I", 1.0),
+                  "peak_voltage_after_1s": metrics.peak(results, "U", 1.0)}
         for key, vals in values.items():
             row.update({f"{key}_{i + 1}": float(v) for i, v in enumerate(vals)})
-        row["rmse_subtask"] = float(metrics.rmse_subtask(results))
+        row["l2_e_N"] = float(metrics.l2_subtask(results))
         row["final_time"] = results.final_time
         row["status"] = _one_line(results.status)
     except Exception as exc:  # noqa: BLE001 — one run must never stop the sweep
@@ -244,6 +254,7 @@ class SweepResult:
         missing_reason: the last error of a lost worker ("" when none was lost).
         wall_time: seconds this call took.
         paths: ``"csv"``, ``"parquet"``, ``"plot"``, ``"metadata"`` → files written.
+        engine: the engine every run used.
     """
 
     rows: list[dict]
@@ -253,6 +264,7 @@ class SweepResult:
     missing_reason: str = ""
     wall_time: float = 0.0
     paths: dict[str, Path] = field(default_factory=dict)
+    engine: str = "interpreted"
 
     def survival(self) -> dict[str, tuple[int, int]]:
         """controller → (runs completed, runs)."""
@@ -399,7 +411,8 @@ def _run_dask(tasks: list[tuple], scheduler) -> Iterator[tuple[tuple, dict | Bas
 
 def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: float | None = None,
           out: str | Path | None = None, workers: int | None = None, scheduler=None, resume: bool = False,
-          progress: Callable[[SweepProgress], None] | None = progress_bar) -> SweepResult:
+          progress: Callable[[SweepProgress], None] | None = progress_bar, engine: str = "auto",
+          log: Callable[[str], None] | None = None) -> SweepResult:
     """Run ``runs`` draws of ``scenario`` (a :class:`Scenario`, a TOML file or a shipped
     name) with every controller of its ``[sweep]`` section.
 
@@ -416,6 +429,11 @@ def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: flo
         resume: finish the table in ``out``: the (draw, controller) rows it has are kept,
             not rerun. Without it an existing table is an error, not overwritten.
         progress: called after each run with a :class:`SweepProgress` (None: quiet).
+        engine: "interpreted", "compiled", or "auto": compiled when the compiled forms of the
+            sweep's controllers are ready or worth making now (many runs), else interpreted.
+            Every row of a sweep runs on the same engine (its tables are the same for any
+            number of workers), which ``sweep.json`` records and a resume keeps.
+        log: gets a line for each step that is not a run (compiling), e.g. ``print``.
     """
     started = time.perf_counter()
     scenario = _as_scenario(scenario)
@@ -424,17 +442,19 @@ def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: flo
     if runs < 0:
         raise SweepError(f"runs is the number of draws, >= 0; got {runs}.")
     data = scenario.to_dict()
-    if scenario_from_dict(data) != scenario:
+    if scenario_from_dict(data, scenario.source) != scenario:
         raise SweepError("This scenario does not survive Scenario.to_dict(), which the workers receive "
                          "(a Python-callable subtask?); give it as data (a TOML file or plain values).")
     controllers = scenario.sweep.controllers
-    nominal = build(scenario.replace(**{"controller.kind": controllers[0]}))  # a scenario error stops us here
-    for kind in controllers[1:]:
-        build(scenario.replace(**{"controller.kind": kind}))
-    model = nominal.plant.model
+    setups = [build(scenario.replace(**{"controller.kind": kind})) for kind in controllers]  # errors stop us here
+    model = setups[0].true_model
     columns = _columns(draw(scenario.sweep, model, seed, 0).columns(), model.m, model.n)
+    if resume and out is not None and (Path(out) / METADATA_NAME).is_file():
+        engine = json.loads((Path(out) / METADATA_NAME).read_text()).get("engine", engine)
+    engine = _engine(setups, engine, runs, log or (lambda line: None))
     meta = {"scenario": data, "seed": int(seed), "horizon": scenario.simulation.horizon,
-            "controllers": list(controllers), "columns": columns}
+            "controllers": list(controllers), "columns": columns, "engine": engine}
+    source = None if scenario.source is None else str(scenario.source)
 
     paths: dict[str, Path] = {}
     rows: list[dict] = []
@@ -451,7 +471,8 @@ def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: flo
         raise SweepError("resume needs the folder of the table to finish: give out.")
 
     have = {(r["draw"], r["controller"]) for r in rows}
-    pending = [(data, int(seed), d, c) for d in range(runs) for c in controllers if (d, c) not in have]
+    pending = [((data, source), int(seed), d, c, engine) for d in range(runs) for c in controllers
+               if (d, c) not in have]
     total, done, failed, reason = len(pending), 0, 0, ""
     workers = max(1, int(workers or os.cpu_count() or 1))
     try:
@@ -493,9 +514,40 @@ def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: flo
         fig = error_figure(rows, controllers, title=f"{scenario.name}: {runs} draws, seed {seed}")
         fig.savefig(out / PLOT_NAME, dpi=110)
         paths["plot"] = out / PLOT_NAME
-    return SweepResult(rows=rows, columns=columns, ran=done, missing=[(t[2], t[3]) for t in pending],
+    return SweepResult(rows=rows, columns=columns, ran=done, missing=[(t[2], t[3]) for t in pending], engine=engine,
                        missing_reason=reason if pending else "", wall_time=time.perf_counter() - started,
                        paths=paths)
+
+
+#: What a step costs on the interpreted path, and what compiling a configuration costs, about
+#: (this machine kind, 3 joints): what "auto" weighs.
+_INTERPRETED_STEP, _COMPILE = 3e-3, 90.0
+
+
+def _engine(setups: list[Setup], engine: str, runs: int, log) -> str:
+    """The engine of every run of a sweep (see :func:`sweep`)."""
+    from . import accel
+
+    if engine not in ("auto", "interpreted", "compiled"):
+        raise SweepError(f"engine = {engine!r}: choose 'auto', 'interpreted' or 'compiled'.")
+    if engine == "interpreted":
+        return engine
+    comps = [s.composition for s in setups]
+    ok, why = accel.available()
+    missing = [c for c in comps if accel.status(c) != "ready"]
+    if engine == "auto":
+        if not ok:
+            return "interpreted"
+        steps = runs * setups[0].scenario.simulation.steps * len(setups)
+        if missing and steps * _INTERPRETED_STEP < 2 * _COMPILE * len(missing):
+            return "interpreted"
+    elif not ok:
+        raise SweepError(f"engine = 'compiled', but the compiled path is not available: {why}.")
+    for comp in missing:
+        log(f"compiling the laws of {comp.system.controller.name} for the sweep (once, about a minute; "
+            "--engine interpreted skips it)")
+        accel.compile(comp, log=log)
+    return "compiled"
 
 
 def _start_table(paths: dict[str, Path], meta: dict, resume: bool) -> list[dict]:
@@ -509,7 +561,7 @@ def _start_table(paths: dict[str, Path], meta: dict, resume: bool) -> list[dict]
                          "another output folder (or delete it) to start a new one.")
     if meta_path.exists():
         old = json.loads(meta_path.read_text())
-        for key, label in (("seed", "seed"), ("horizon", "horizon"), ("scenario", "scenario")):
+        for key, label in (("seed", "seed"), ("horizon", "horizon"), ("scenario", "scenario"), ("engine", "engine")):
             if _normal(old.get(key)) != _normal(meta[key]):
                 raise SweepError(f"Cannot resume {csv_path}: it was made with another {label} "
                                  f"({old.get(key) if key != 'scenario' else 'its sweep.json differs'}); "
@@ -544,7 +596,7 @@ def error_figure(rows: list[dict], controllers: Iterable[str] | None = None, *, 
     from matplotlib.figure import Figure
 
     controllers = list(controllers or dict.fromkeys(r["controller"] for r in rows))
-    names = [c for c in (rows[0] if rows else {}) if c.startswith("rmse_")]
+    names = [c for c in (rows[0] if rows else {}) if c.startswith("l2_e_")]
     fig = Figure(figsize=(4.2 * max(len(names), 1), 7.0), layout="constrained")
     axes = fig.subplots(2, max(len(names), 1), squeeze=False)
     for k, name in enumerate(names):
@@ -564,7 +616,7 @@ def error_figure(rows: list[dict], controllers: Iterable[str] | None = None, *, 
         if log:
             hist.set_xscale("log")
             box.set_yscale("log")
-        label = "subtask e_N [rad/s]" if name == "rmse_subtask" else f"task e({name[5:]}) [m]"
+        label = "subtask e_N [rad/s]" if name == "l2_e_N" else f"task e({name[5:]}) [m]"
         hist.set_xlabel(f"L²[{label}]")
         hist.set_ylabel("runs")
         if values.size:

@@ -1,13 +1,16 @@
-"""Controllers: the proposed RLED backstepping controller and the torque-level baseline."""
+"""Controllers: the proposed RLED backstepping controller and the torque-level baseline,
+sharing one task-space stage (:mod:`~rled_redundant.controllers.task_space`)."""
 
-from .base import ControlOutput, Controller, StateLayout, TaskSpaceGains, TaskSpaceStage
-from .baseline import TorqueLevelController
-from .open_loop import ConstantInput
-from .proposed import CurrentLoopGains, ProposedController
-from .task_space import TaskTerms, network_input, task_space_terms
+from .base import Context, ControllerKind
+from .baseline import BASELINE, BASELINE_TORQUE, BaselineGains
+from .open_loop import ConstantGains, constant_controller
+from .proposed import PROPOSED, CurrentFeedforward, ProposedGains
+from .task_space import TaskSpaceGains, TaskTerms, pose_task, position_task
 
-__all__ = [
-    "ControlOutput", "Controller", "StateLayout", "TaskSpaceGains", "TaskSpaceStage",
-    "TorqueLevelController", "ConstantInput", "CurrentLoopGains", "ProposedController", "TaskTerms",
-    "network_input", "task_space_terms",
-]
+#: The shipped controllers by their scenario name (``[controller] kind = ...``); the baseline's
+#: kind on a torque-driven arm is :data:`BASELINE_TORQUE`.
+CONTROLLERS: dict[str, ControllerKind] = {"proposed": PROPOSED, "baseline": BASELINE}
+
+__all__ = ["Context", "ControllerKind", "CONTROLLERS", "PROPOSED", "BASELINE", "BASELINE_TORQUE", "ProposedGains",
+           "BaselineGains", "TaskSpaceGains", "CurrentFeedforward", "ConstantGains", "constant_controller",
+           "TaskTerms", "position_task", "pose_task"]

@@ -1,33 +1,40 @@
-"""A constant command: open-loop runs through the same simulator as the controllers."""
+"""A constant command: open-loop runs through the same engine as the controllers."""
 
 from __future__ import annotations
 
-import numpy as np
-
-from .base import ControlOutput, StateLayout
-
-__all__ = ["ConstantInput"]
+from dataclasses import dataclass
+from typing import NamedTuple
 
 
-class ConstantInput:
-    """Applies ``command`` (voltages, or torques with ``output_kind="torque"``) at all times."""
+from ..schema import Parameters, param, resolve
+from .base import ControllerKind
 
-    def __init__(self, command, output_kind: str = "voltage"):
-        self.command = np.asarray(command, dtype=float)
-        if output_kind not in ("voltage", "torque"):
-            raise ValueError(f"output_kind must be 'voltage' or 'torque', got {output_kind!r}.")
-        self.output_kind = output_kind
-        self.layout = StateLayout()
-        self._rate = np.zeros(0)
+__all__ = ["ConstantGains", "constant_command", "constant_controller"]
 
-    def initial_state(self, t: float = 0.0, q=None, v=None, current=None) -> np.ndarray:
-        return np.zeros(0)
 
-    def evaluate(self, t, q, v, current, zc, want_signals=False) -> ControlOutput:
-        return ControlOutput(self.command, self._rate, {} if want_signals else None)
+class NoState(NamedTuple):
+    """No state."""
 
-    def lyapunov(self, signals, M, inductance, zc) -> float:
-        return float("nan")  # no closed loop, no Lyapunov function
 
-    def to_dict(self) -> dict:
-        return {"kind": "constant", "command": self.command.tolist(), "output_kind": self.output_kind}
+class NoSignals(NamedTuple):
+    """No signals."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class ConstantGains(Parameters):
+    command: tuple | float = param(0.0, shape=("n",), unit="V or N·m", doc="the command, held at all times")
+
+
+def constant_command(t, y, known, task, sub, x, p):
+    """The command ``p.command``, whatever the state."""
+    return p.command.copy(), NoState(), NoSignals()
+
+
+def constant_controller(output: str = "voltage") -> ControllerKind:
+    """A :class:`ControllerKind` that applies ``command`` (voltages, or torques with ``output = "torque"``)."""
+    if output not in ("voltage", "torque"):
+        raise ValueError(f"output must be 'voltage' or 'torque', got {output!r}.")
+    return ControllerKind(name="constant", law=constant_command, gains=ConstantGains, state=NoState,
+                          signals=NoSignals, output=output,
+                          values=lambda gains, context: resolve(gains, context.dims, "controller"),
+                          initial=lambda gains, p, dims: NoState(), doc="a constant command (open loop)")

@@ -1,170 +1,155 @@
-"""The task-space pieces both controllers share: errors (eqs. 11–17), X̂(y) (eq. 21 with
-the known model), the network input y, and the torque-level law of eq. 29.
+"""The task-space pieces every controller here shares: the task errors (eqs. 11, 13, and a
+full pose's orientation error), the reference velocity and filtered error (eqs. 4, 12,
+15, 17), X̂(y) from the known model (eq. 21), the network input y, and step 1 of the
+design — the generalized force of eq. 29 with the adaptation laws of eqs. 35 and 37.
 
-Everything is computed from measurements (q, q̇) and the *known* model. The equations are
-compiled laws (:mod:`rled_redundant._numba`): :func:`task_errors`, :func:`task_space_law`,
-:func:`network_input_law`, :func:`eq29`; the Python functions here wrap them for callers
-that want a :class:`TaskTerms`, and the controllers' fused steps call them directly.
+Everything is computed from measurements (q, q̇) and the *known* model's terms.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from .._numba import law
-from .._products import mm, mv
-from ..adaptation import robust_term
-from ..exceptions import SingularConfigurationError
-from ..model import RobotModel, TaskKind
-from ..redundancy import _singular_message, gram_inverse_law, manipulability, null_projector, pseudo_inverse_rate_law
+from ..adaptation import Modifications, bound_rate, bound_regressor, delta_rate, robust_term, weight_rate
+from ..rbf import NetworkSpec, gaussian_basis
+from ..redundancy import null_projector, pseudo_inverse, pseudo_inverse_rate
 from ..rotations import exp_so3, left_jacobian_inverse, log_so3
+from ..schema import NONNEGATIVE, POSITIVE, Part, Parameters, param
 
-__all__ = ["TaskTerms", "task_space_terms", "network_input", "network_input_dim", "eq29_generalized_force",
-           "task_errors", "task_space_law", "network_input_law", "eq29"]
-
-
-@dataclass(slots=True)
-class TaskTerms:
-    """The quantities of section 3 at one instant (all from the known model)."""
-
-    z: np.ndarray
-    zd: np.ndarray
-    dzd: np.ndarray
-    ddzd: np.ndarray
-    e: np.ndarray       # eq. 11
-    edot: np.ndarray    # eq. 13
-    J: np.ndarray
-    Jpinv: np.ndarray   # eq. 4
-    g: np.ndarray
-    gdot: np.ndarray
-    vr: np.ndarray      # J⁺(ż_d + αe) + (I − J⁺J) g
-    vr_dot: np.ndarray  # its exact time derivative
-    r: np.ndarray       # eq. 15
-    eN: np.ndarray      # eqs. 12 = 17
-    M: np.ndarray
-    C: np.ndarray
-    G: np.ndarray
-    X: np.ndarray       # X̂(y), eq. 21 with M̂, V̂, Ĝ
+__all__ = ["TaskTerms", "TaskSpace", "DynamicLevel", "position_task", "pose_task", "task_space", "network_input",
+           "dynamic_level", "TaskSpaceGains"]
 
 
-def task_space_terms(known: RobotModel, reference, subtask, alpha: np.ndarray,
-                     t: float, q: np.ndarray, v: np.ndarray) -> TaskTerms:
-    """Evaluate eqs. 11–17 and 21 at ``(t, q, q̇)`` with the known model."""
-    mt = known.evaluate(q, v)
-    J, Jdot = mt.J, mt.Jdot
-    zd, dzd, ddzd = reference.sample(t)
-    if known.task is TaskKind.POSE:
-        z, e, edot, e_rate = _pose_errors(mt, reference, zd, dzd, J, v)
-    else:
-        z = mt.z
-        e, edot = task_errors(z, zd, dzd, J, v)
-        e_rate = edot
-    g, gdot = subtask.evaluate(known, q, v)
-    alpha = np.ascontiguousarray(alpha, dtype=float)
-    Jp, vr, vr_dot, r, eN, X, regular = checked(task_space_law, J, J, Jdot, mt.M, mt.C, mt.G, e, e_rate, dzd, ddzd,
-                                                g, gdot, alpha, v)
-    return TaskTerms(z=z, zd=zd, dzd=dzd, ddzd=ddzd, e=e, edot=edot, J=J, Jpinv=Jp, g=g, gdot=gdot,
-                     vr=vr, vr_dot=vr_dot, r=r, eN=eN, M=mt.M, C=mt.C, G=mt.G, X=X)
+class TaskTerms(NamedTuple):
+    """The task at one instant: the reference sample, the tip's task coordinates, the errors
+    and the task Jacobian (from the known model)."""
+
+    z: Part(("m",), "m", "z, the tip's task coordinates (eq. 1; a pose: position, then log(R R_0ᵀ) [rad])")
+    z_d: Part(("m",), "m", "z_d, the desired task coordinates (eq. 11)")
+    e: Part(("m",), "m", "e = z_d − z (eq. 11; a pose's orientation part log(R_d Rᵀ) [rad])", bound="max_task_error")
+    z_d_dot: Part(("m",), "m/s", "ż_d", log=False)
+    z_d_ddot: Part(("m",), "m/s²", "z̈_d", log=False)
+    e_dot: Part(("m",), "m/s", "ė = ż_d − J q̇ (eq. 13)", log=False)
+    e_rate: Part(("m",), "m/s", "de/dt: ė, but for a pose's orientation error", log=False)
+    J: Part(("m", "n"), "m/rad", "J, the task Jacobian (eq. 3)", log=False)
+    J_dot: Part(("m", "n"), "m/(rad·s)", "J̇", log=False)
 
 
-def checked(fn, J, *args):
-    """``fn(*args)``, a law whose result (or its last item) says whether J Jᵀ was regular;
-    raise :class:`SingularConfigurationError` if it was not (or if an LU solve failed)."""
-    try:
-        result = fn(*args)
-    except np.linalg.LinAlgError:
-        result = False
-    if not (result[-1] if isinstance(result, tuple) else result):
-        raise SingularConfigurationError(_singular_message(manipulability(J)))
-    return result
+def position_task(known, ref, v, p) -> TaskTerms:
+    """A position task (x–y, or 3-D): z the first m coordinates of the tip position,
+    ``e = z_d − z`` (eq. 11), ``ė = ż_d − J q̇`` (eq. 13)."""
+    m = ref.z_d.size
+    J, J_dot, z = known.J6[:m], known.J6_dot[:m], known.p[:m]
+    e_dot = ref.z_d_dot - J @ v
+    return TaskTerms(z=z, z_d=ref.z_d, e=ref.z_d - z, z_d_dot=ref.z_d_dot, z_d_ddot=ref.z_d_ddot, e_dot=e_dot,
+                     e_rate=e_dot, J=J, J_dot=J_dot)
 
 
-@law
-def task_errors(z, zd, dzd, J, v):
-    """``e = z_d − z`` (eq. 11) and ``ė = ż_d − J q̇`` (eq. 13), for position tasks."""
-    return zd - z, dzd - mv(J, v)
+def pose_task(known, ref, v, p) -> TaskTerms:
+    """A full-pose task (m = 6): ``z_d = [p_d, φ_d]`` with ``R_d = exp(φ_d) R_0`` (R_0 =
+    ``p.rotation``), ``ż_d = [ṗ_d, ω_d]``.
+
+    * ``e = [p_d − p, e_o]`` with the rotation vector ``e_o = log(R_d Rᵀ)`` [m, rad].
+    * ``ė = ż_d − J q̇`` (eq. 13, ω in the angular rows of the Jacobian): the velocity error.
+      ``R_e = R_d Rᵀ`` turns at ``ω_d − R_e ω``, so ``de_o/dt = J_l(e_o)⁻¹ (ω_d − R_e ω)``;
+      both ``J_l⁻¹`` and ``R_e`` leave e_o unchanged, hence ``e_oᵀ de_o/dt = e_oᵀ (ω_d − ω)``:
+      ``d/dt ½eᵀe = eᵀė`` holds for the rotation vector as for a position (the identity the
+      Lyapunov argument of eq. 39 uses), and the term ``Jᵀe`` of eq. 29 cancels it.
+    * ``de/dt``, the exact rate, goes into ``v̇_r`` (X̂ of eq. 21 is then ``M̂ v̇_r + Ĉ v_r + Ĝ``
+      with the true derivative of ``v_r``).
+    * ``z = [p, log(R R_0ᵀ)]``: the tip in the reference's coordinates, for the logs."""
+    R, R0 = known.R, p.rotation
+    R_e = exp_so3(ref.z_d[3:]) @ R0 @ R.T
+    e_o = log_so3(R_e)
+    J, J_dot = known.J6, known.J6_dot
+    e_dot = ref.z_d_dot - J @ v
+    e_rate = np.concatenate((e_dot[:3], left_jacobian_inverse(e_o) @ (ref.z_d_dot[3:] - R_e @ (J[3:] @ v))))
+    return TaskTerms(z=np.concatenate((known.p, log_so3(R @ R0.T))), z_d=ref.z_d,
+                     e=np.concatenate((ref.z_d[:3] - known.p, e_o)), z_d_dot=ref.z_d_dot, z_d_ddot=ref.z_d_ddot,
+                     e_dot=e_dot, e_rate=e_rate, J=J, J_dot=J_dot)
 
 
-@law
-def task_space_law(J, Jdot, M, C, G, e, e_rate, dzd, ddzd, g, gdot, alpha, v):
-    """Eqs. 4, 12, 15, 17 and 21: ``(J⁺, v_r, v̇_r, r, e_N, X̂, regular)`` from the known
-    model's J, J̇, M̂, Ĉ, Ĝ, the errors e and de/dt (ė for a position task), the reference
-    rates and the subtask (g, ġ); ``regular`` is False when J Jᵀ is singular (then the
-    rest is meaningless)."""
-    Ainv, regular = gram_inverse_law(J)
-    Jp = mm(J.T, Ainv)                   # eq. 4
-    N = null_projector(J, Jp)            # I − J⁺J
-    w = dzd + alpha * e
-    vr = mv(Jp, w) + mv(N, g)
-    r = vr - v                           # eq. 15
-    eN = mv(N, g - v)                    # eq. 12 (= (I − J⁺J) r, eq. 17)
-    Jp_dot = pseudo_inverse_rate_law(J, Jdot, Jp, Ainv)
-    N_dot = -(mm(Jp_dot, J) + mm(Jp, Jdot))
-    vr_dot = mv(Jp_dot, w) + mv(Jp, ddzd + alpha * e_rate) + mv(N_dot, g) + mv(N, gdot)
-    X = mv(M, vr_dot) + mv(C, vr) + G    # eq. 21 (known part X̂)
-    return Jp, vr, vr_dot, r, eN, X, regular
+class TaskSpace(NamedTuple):
+    """Eqs. 4, 12, 15, 17 and 21 at one instant."""
+
+    J_pinv: np.ndarray   # J⁺ (eq. 4)
+    N: np.ndarray        # I − J⁺J
+    v_r: np.ndarray      # the reference velocity J⁺(ż_d + αe) + (I − J⁺J) g
+    v_r_dot: np.ndarray  # its exact time derivative
+    r: np.ndarray        # the filtered error (eq. 15)
+    e_N: np.ndarray      # the subtask error (eqs. 12 = 17)
+    X: np.ndarray        # X̂(y), eq. 21 with M̂, V̂, Ĝ
 
 
-def _pose_errors(mt, reference, zd, dzd, J, v):
-    """The full-pose errors ``(z, e, ė, de/dt)`` for a pose reference (see
-    :class:`~rled_redundant.reference.PoseReference`): ``z_d = [p_d, φ_d]`` with
-    ``R_d = exp(φ_d) R_0`` (``R_0 = reference.rotation``, identity if it has none) and
-    ``ż_d = [ṗ_d, ω_d]``, ω_d the world-frame angular velocity.
-
-    * ``e = [p_d − p, e_o]`` with the rotation vector ``e_o = log(R_d Rᵀ)`` [m, rad]
-      (world frame: ``R_d = exp(e_o) R``).
-    * ``ė = [ṗ_d − J_v q̇, ω_d − J_ω q̇] = ż_d − J q̇`` (eq. 13 with ω in the angular rows
-      of the LOCAL_WORLD_ALIGNED Jacobian). It is the velocity error, not the rate of e_o:
-      ``R_e = R_d Rᵀ`` turns at ``ω_d − R_e ω``, so ``de_o/dt = J_l(e_o)⁻¹ (ω_d − R_e ω)``.
-      Both ``J_l⁻¹`` and ``R_e`` leave e_o unchanged, hence ``e_oᵀ de_o/dt = e_oᵀ (ω_d − ω)``
-      exactly: ``d/dt ½eᵀe = eᵀė``, the identity the Lyapunov argument of eq. 39 uses, holds
-      for the rotation vector as for a position, and the term ``Jᵀe`` of eq. 29 cancels it.
-    * ``de/dt``, the exact rate, goes into ``v̇_r`` (so that X̂ of eq. 21 is
-      ``M̂ v̇_r + Ĉ v_r + Ĝ`` with the true derivative of ``v_r = J⁺(ż_d + αe) + N g``).
-
-    ``z = [p, log(R R_0ᵀ)]``: the tip in the reference's coordinates, for the logs.
-    """
-    R = mt.rotation
-    R0 = getattr(reference, "rotation", None)
-    R0 = np.eye(3) if R0 is None else R0
-    Re = exp_so3(zd[3:]) @ R0 @ R.T
-    e_o = log_so3(Re)
-    e = np.concatenate([zd[:3] - mt.z, e_o])
-    edot = dzd - J @ v
-    omega = J[3:] @ v
-    e_rate = edot.copy()
-    e_rate[3:] = left_jacobian_inverse(e_o) @ (dzd[3:] - Re @ omega)
-    z = np.concatenate([mt.z, log_so3(R @ R0.T)])
-    return z, e, edot, e_rate
+def task_space(task: TaskTerms, known, sub, v: np.ndarray, alpha: np.ndarray) -> TaskSpace:
+    """Eqs. 4, 12, 15, 17 and 21 from the task terms, the known model's M̂, Ĉ, Ĝ and the
+    subtask (g, ġ)."""
+    J_pinv, A_inv = pseudo_inverse(task.J)                                          # eq. 4
+    N = null_projector(task.J, J_pinv)
+    w = task.z_d_dot + alpha * task.e
+    v_r = J_pinv @ w + N @ sub.g
+    r = v_r - v                                                                     # eq. 15
+    e_N = N @ (sub.g - v)                                                           # eq. 12 (= N r, eq. 17)
+    J_pinv_dot = pseudo_inverse_rate(task.J, task.J_dot, J_pinv, A_inv)
+    N_dot = -(J_pinv_dot @ task.J + J_pinv @ task.J_dot)
+    v_r_dot = J_pinv_dot @ w + J_pinv @ (task.z_d_ddot + alpha * task.e_rate) + N_dot @ sub.g + N @ sub.g_dot
+    X = known.M @ v_r_dot + known.C @ v_r + known.G                                 # eq. 21: X̂(y)
+    return TaskSpace(J_pinv=J_pinv, N=N, v_r=v_r, v_r_dot=v_r_dot, r=r, e_N=e_N, X=X)
 
 
-def network_input(terms: TaskTerms, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+def network_input(task: TaskTerms, sub, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``y = [z̈_d, ż_d, z_d, ė, q, q̇, g, ġ]`` (after eq. 24): 4m + 4n entries."""
-    return network_input_law(terms.ddzd, terms.dzd, terms.zd, terms.edot, q, v, terms.g, terms.gdot)
+    return np.concatenate((task.z_d_ddot, task.z_d_dot, task.z_d, task.e_dot, q, v, sub.g, sub.g_dot))
 
 
-@law
-def network_input_law(ddzd, dzd, zd, edot, q, v, g, gdot):
-    """``y = [z̈_d, ż_d, z_d, ė, q, q̇, g, ġ]`` (after eq. 24)."""
-    return np.concatenate((ddzd, dzd, zd, edot, q, v, g, gdot))
+@dataclass(frozen=True, kw_only=True)
+class TaskSpaceGains(Parameters):
+    """Gains of step 1 (eq. 29) and its adaptation (eqs. 35, 37); the defaults are section 7's."""
+
+    alpha: tuple | float = param((5.0, 10.0), shape=("m",), unit="1/s", doc="α of eq. 13, diag(5, 10)",
+                                 check=POSITIVE)
+    K1: tuple | float = param(100.0, shape=("n",), unit="N·m·s/rad", doc="K₁ of eq. 29, diag(100, 100, 100)",
+                              check=POSITIVE)
+    gamma_W: float = param(1.0, doc="Γ_W = γ_W I of eq. 35 (the paper's I₅)", check=NONNEGATIVE)
+    gamma_phi: float = param(1.0, doc="Γ_φ = γ_φ I of eq. 37 (the paper's 'I₇', four entries used)",
+                             check=NONNEGATIVE)
+    gamma_delta: float = param(1.0, unit="1/s", doc="γ of δ̇ = −γδ", check=NONNEGATIVE)
+    delta0: float = param(1.0, unit="N·m", doc="δ(0)", check=NONNEGATIVE)
+    phi0: tuple = param((0.0, 0.0, 0.0, 0.0), shape=(4,), doc="φ̂(0) [b1 N·m, b2 N·m·s/rad, b3 N·m, ε_N N·m]",
+                        check=NONNEGATIVE)
+    network: NetworkSpec = param(NetworkSpec(), shape=("y",), doc="the first network, input y of 4m + 4n (eq. 25)")
+    modifications: Modifications = param(Modifications(), shape=None, doc="robust-adaptive modifications")
 
 
-def network_input_dim(m: int, n: int) -> int:
-    return 4 * m + 4 * n
+class DynamicLevel(NamedTuple):
+    """Step 1 at one instant: eq. 29 and the rates of its adaptive states."""
+
+    force: np.ndarray      # K̂_m I_d: the generalized force of eq. 29 (the baseline's torque)
+    W_rate: np.ndarray     # Ŵ̇ (eq. 35)
+    phi_rate: np.ndarray   # φ̂̇ (eq. 37)
+    delta_rate: float      # δ̇ = −γ (δ − δ_min)
+    xi: np.ndarray         # ξ(y)
+    rho: float             # ρ̂ = Bᵀφ̂ (eq. 28)
+    nn: np.ndarray         # Ŵᵀξ(y)
 
 
-def eq29_generalized_force(terms: TaskTerms, K1: np.ndarray, nn_output: np.ndarray,
-                           rho: float, delta: float) -> np.ndarray:
-    """Eq. 29 (:func:`eq29`) from the task-space terms."""
-    return eq29(terms.X, K1, terms.r, terms.J, terms.e, nn_output, float(rho), float(delta))
-
-
-@law
-def eq29(X, K1, r, J, e, nn_output, rho, delta):
-    """Eq. 29: ``K_m I_d = X̂(y) + K₁ r + Jᵀ e + Ŵᵀ ξ(y) + ρ̂² r / (ρ̂ ‖r‖ + δ)``.
-
-    The same expression is the baseline's torque command (Rani & Kumar 2016).
-    """
-    return X + K1 * r + mv(J.T, e) + nn_output + robust_term(rho, r, delta)
+def dynamic_level(ts: TaskSpace, task: TaskTerms, y: np.ndarray, v: np.ndarray, W: np.ndarray, phi: np.ndarray,
+                  delta: float, g) -> DynamicLevel:
+    """Eq. 29, ``K̂_m I_d = X̂(y) + K₁ r + Jᵀ e + Ŵᵀ ξ(y) + ρ̂² r / (ρ̂ ‖r‖ + δ)``, with the
+    adaptation laws of eqs. 35 and 37 and δ̇; ``g`` the values of :class:`TaskSpaceGains`."""
+    mods = g.modifications
+    xi = gaussian_basis(y, g.network)
+    B = bound_regressor(v)
+    rho = B @ phi                                                                   # eq. 28: ρ̂ = Bᵀφ̂
+    nn = W.T @ xi
+    force = ts.X + g.K1 * ts.r + task.J.T @ task.e + nn + robust_term(rho, ts.r, delta)   # eq. 29
+    return DynamicLevel(
+        force=force,
+        W_rate=weight_rate(g.gamma_W, xi, ts.r, W, mods.sigma_weights),                              # eq. 35
+        phi_rate=bound_rate(g.gamma_phi, B, np.linalg.norm(ts.r), phi, g.phi0, mods.sigma_bounds,
+                            mods.bound_max),                                                          # eq. 37
+        delta_rate=delta_rate(g.gamma_delta, delta, mods.delta_floor),
+        xi=xi, rho=rho, nn=nn)

@@ -1,0 +1,105 @@
+// Pinocchio's algorithms for the engine's compiled path (rled_redundant.accel).
+//
+// The compiled loop calls, per RK4 stage, the terms the laws read from the controller's known
+// model (rled_redundant.model.known_terms: crba, generalized gravity, Coriolis matrix, the
+// tip's placement, frame Jacobian and its time variation) and the plant's articulated-body
+// algorithm (model.forward_dynamics). These plain C functions run the same Pinocchio
+// algorithms on a copy of the Python model, so the compiled path needs no Python per stage.
+//
+// Matrices are written row-major (NumPy's C order). Built on first use by
+// rled_redundant.accel.native (the C++ compiler, the headers of the installed pin wheel, and
+// the compile definitions Pinocchio's own CMake targets export).
+
+#include <boost/python.hpp>
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+
+namespace {
+
+struct Robot {
+  pinocchio::Model model;
+  pinocchio::Data data;
+  pinocchio::FrameIndex tip;
+  bool gravity;
+  Robot(const pinocchio::Model& m, long tip_frame, long with_gravity)
+      : model(m), data(m), tip(static_cast<pinocchio::FrameIndex>(tip_frame)), gravity(with_gravity != 0) {}
+};
+
+using Vector = Eigen::Map<const Eigen::VectorXd>;
+// the argument type of Pinocchio's explicit instantiations (libpinocchio_default): with it the
+// calls below link to them instead of instantiating the algorithms here (2 minutes of compiling)
+using Ref = Eigen::Ref<const Eigen::VectorXd>;
+
+template <class Matrix>
+void write_row_major(const Matrix& A, double* out) {
+  for (Eigen::Index i = 0; i < A.rows(); ++i)
+    for (Eigen::Index j = 0; j < A.cols(); ++j) out[i * A.cols() + j] = A(i, j);
+}
+
+}  // namespace
+
+extern "C" {
+
+// The version of this interface; rled_redundant.accel refuses a library of another.
+long rled_interface_version() { return 2; }
+
+// A robot for the functions below: a copy of the pinocchio.Model a Python object wraps, its
+// own Data, the tip frame, and whether gravity does work (else G is zeros). Null if the object
+// is not a pinocchio.Model of the Pinocchio this was built against.
+void* rled_robot_new(PyObject* model, long tip, long gravity) {
+  boost::python::extract<const pinocchio::Model&> extracted(model);
+  if (!extracted.check()) return nullptr;
+  return new Robot(extracted(), tip, gravity);
+}
+
+void rled_robot_delete(void* robot) { delete static_cast<Robot*>(robot); }
+
+// model.known_terms: M (crba, whole), G, C (computeCoriolisMatrix, which leaves data.J and
+// data.dJ), the tip's placement, its LOCAL_WORLD_ALIGNED frame Jacobian and time variation
+// (6 x n each), its position p (3), rotation R (3 x 3) and the world joint Jacobians Jw (6 x n).
+void rled_known_terms(void* handle, const double* q, const double* v, double* M, double* C, double* G,
+                      double* J6, double* J6_dot, double* p, double* R, double* Jw) {
+  Robot& robot = *static_cast<Robot*>(handle);
+  const pinocchio::Model& model = robot.model;
+  pinocchio::Data& data = robot.data;
+  const long n = model.nv;
+  const Vector qm(q, model.nq), vm(v, model.nv);
+  const Ref qv(qm), vv(vm);
+  pinocchio::crba(model, data, qv);
+  data.M.triangularView<Eigen::StrictlyLower>() = data.M.transpose().triangularView<Eigen::StrictlyLower>();
+  write_row_major(data.M, M);
+  if (robot.gravity) {
+    pinocchio::computeGeneralizedGravity(model, data, qv);
+    for (long i = 0; i < n; ++i) G[i] = data.g[i];
+  } else {
+    for (long i = 0; i < n; ++i) G[i] = 0.0;
+  }
+  pinocchio::computeCoriolisMatrix(model, data, qv, vv);
+  write_row_major(data.C, C);
+  pinocchio::updateFramePlacement(model, data, robot.tip);
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J = Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, n);
+  Eigen::Matrix<double, 6, Eigen::Dynamic> dJ = Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, n);
+  pinocchio::getFrameJacobian(model, data, robot.tip, pinocchio::LOCAL_WORLD_ALIGNED, J);
+  pinocchio::getFrameJacobianTimeVariation(model, data, robot.tip, pinocchio::LOCAL_WORLD_ALIGNED, dJ);
+  write_row_major(J, J6);
+  write_row_major(dJ, J6_dot);
+  const pinocchio::SE3& tip = data.oMf[robot.tip];
+  for (int i = 0; i < 3; ++i) p[i] = tip.translation()[i];
+  write_row_major(tip.rotation(), R);
+  write_row_major(data.J, Jw);
+}
+
+// model.forward_dynamics: qdd = ABA(q, v, tau).
+void rled_forward_dynamics(void* handle, const double* q, const double* v, const double* tau, double* qdd) {
+  Robot& robot = *static_cast<Robot*>(handle);
+  const pinocchio::Model& model = robot.model;
+  const Vector qm(q, model.nq), vm(v, model.nv), tm(tau, model.nv);
+  pinocchio::aba(model, robot.data, Ref(qm), Ref(vm), Ref(tm));
+  for (long i = 0; i < model.nv; ++i) qdd[i] = robot.data.ddq[i];
+}
+
+}  // extern "C"

@@ -1,0 +1,137 @@
+"""The engine's loop: fixed-step RK4 of the closed loop, the controller in every stage.
+
+This file is the source of both paths of the engine. :mod:`rled_redundant.engine.compose`
+puts it, unchanged, into a module of its own for each configuration, after binding the names
+it leaves free: the components' laws —
+
+* ``plant_measure(x) -> y``, ``plant_law(t, x, u, p) -> (ẋ, signals)``,
+* ``known_terms(robot, q, q̇) -> KnownTerms`` (the controller's known model),
+* ``reference_law(t, p)``, ``task_law(known, ref, q̇, p)``, ``subtask_law(q, q̇, known, p) -> (g, ġ)``,
+* ``controller_law(t, y, known, task, sub, x_c, p) -> (u, ẋ_c, signals)``,
+
+the ``Subtask`` type, and the glue that the schemas generate (``unpack_plant``, ``unpack_controller``,
+``pack_plant``, ``pack_controller``, ``write_signals``, ``write_plant_signals``). Run as Python
+it is the interpreted path; compiled by numba (:mod:`rled_redundant.accel`), the same code is
+the compiled one. Nothing here knows a component by name.
+
+The joint state ``s = [x_plant, x_controller]`` is integrated as one vector: the adaptive
+parameters by the same RK4 step as the arm and the motors. A sampled controller
+(``o.period`` > 0 steps) is evaluated at its samples only; in between its command and its
+state rate are held (RK4 of a constant rate is a forward-Euler step of its states).
+"""
+
+import math
+
+import numpy as np
+
+# logs.status: the step being evaluated, the samples logged, why run() stopped (and which bound row
+# or state entry), whether a previous step's k4 is in work.k4, and the steps whose signals are summed
+STEP, LOGGED, STOP, WHICH, HAVE_K4, SUMMED = 0, 1, 2, 3, 4, 5
+RUNNING, HORIZON, NOT_FINITE, BOUND = 0, 1, 2, 3  # logs.status[STOP]
+
+
+def closed_loop(t, s, rate, row, log, p):
+    """The closed loop at (t, s): its rate into ``rate`` (and with ``log`` its signals into
+    ``row``); the command."""
+    x = unpack_plant(s, p.plant_offsets)
+    xc = unpack_controller(s, p.controller_offsets)
+    y = plant_measure(x)
+    known = known_terms(p.known, y.q, y.v)
+    ref = reference_law(t, p.reference)
+    task = task_law(known, ref, y.v, p.task)
+    g, g_dot = subtask_law(y.q, y.v, known, p.subtask)
+    sub = Subtask(g=g, g_dot=g_dot)
+    u, xc_rate, signals = controller_law(t, y, known, task, sub, xc, p.controller)
+    x_rate, plant_signals = plant_law(t, x, u, p.plant)
+    pack_plant(rate, p.plant_offsets, x_rate)
+    pack_controller(rate, p.controller_offsets, xc_rate)
+    if log:
+        write_signals(row, p.signal_offsets, task, sub, signals, plant_signals)
+    return u
+
+
+def held_loop(t, s, rate, row, u, held_rate, nx, p):
+    """The plant at (t, s) under a held command ``u``; the controller's state at ``held_rate``."""
+    x_rate, plant_signals = plant_law(t, unpack_plant(s, p.plant_offsets), u, p.plant)
+    pack_plant(rate, p.plant_offsets, x_rate)
+    rate[nx:] = held_rate
+    write_plant_signals(row, p.signal_offsets, plant_signals)
+
+
+def evaluate(t, s, rate, row, log, held_u, held_rate, sample, nx, p):
+    """One RK4 stage: the closed loop (at every stage when continuous, at a sample when sampled,
+    where its command and state rate are kept to hold), else the held loop."""
+    if sample:
+        u = closed_loop(t, s, rate, row, log, p)
+        if held_u.size:  # a sampled controller
+            held_u[:] = u
+            held_rate[:] = rate[nx:]
+    else:
+        held_loop(t, s, rate, row, held_u, held_rate, nx, p)
+
+
+def check(s, row, bounds, status, value):
+    """Whether the run may go on: every entry of ``s`` finite, and every bound row
+    ``(kind, start, stop, limit)`` kept — kind 0: max |s[start:stop]|, kind 1: ‖row[start:stop]‖.
+    Else the reason into ``status[STOP]``, ``status[WHICH]`` and the offending value into ``value[0]``."""
+    for i in range(s.size):
+        if not math.isfinite(s[i]):
+            status[STOP], status[WHICH], value[0] = NOT_FINITE, i, s[i]
+            return False
+    for b in range(bounds.shape[0]):
+        start, stop, limit = int(bounds[b, 1]), int(bounds[b, 2]), bounds[b, 3]
+        if bounds[b, 0] == 0.0:
+            size = np.max(np.abs(s[start:stop]))
+        else:
+            size = np.linalg.norm(row[start:stop])
+        if not size <= limit:
+            status[STOP], status[WHICH], value[0] = BOUND, b, size
+            return False
+    return True
+
+
+def run(first, last, s, work, logs, p, o):
+    """Steps ``first`` to at most ``last − 1`` of the run on the joint state ``s`` (in place).
+
+    At each step: the first stage (the controller sampled or held), the divergence checks (a
+    state or signal that fails them is not logged: the status says what it was), the local
+    error estimate ``(dt/6)(k₄ − k₁')`` of the previous step (k₁' this step's first stage: an
+    embedded third-order pair with RK4), the log of every ``o.log_every``-th sample, the running
+    peak and sum of every signal and state entry (exact whatever is logged), then the three
+    other stages and the RK4 update. ``logs.status`` says where it is
+    (step, samples logged) and why it stopped; a law's exception leaves it at the step that
+    raised it."""
+    k1, k2, k3, k4, stage, row, scratch = work.k1, work.k2, work.k3, work.k4, work.stage, work.row, work.scratch
+    held_u, held_rate = work.held_u, work.held_rate
+    nx, dt = o.nx, o.dt
+    status = logs.status
+    for step in range(first, last):
+        t = step * dt
+        status[STEP] = step
+        evaluate(t, s, k1, row, True, held_u, held_rate, o.period == 0 or step % o.period == 0, nx, p)
+        if not check(s, row, p.bounds, status, logs.value):
+            return
+        if status[HAVE_K4] == 1:  # the previous step's local error, from its k4 and this k1
+            logs.error[:] = np.maximum(logs.error, np.abs((dt / 6.0) * (k4 - k1)))
+        if step % o.log_every == 0:
+            k = status[LOGGED]
+            logs.t[k] = t
+            logs.state[k] = s[:nx]
+            logs.signals[k] = row
+            status[LOGGED] = k + 1
+        logs.peak[:row.size] = np.maximum(logs.peak[:row.size], np.abs(row))
+        logs.peak[row.size:] = np.maximum(logs.peak[row.size:], np.abs(s))
+        logs.total[:] += row
+        status[SUMMED] += 1
+        if step == o.steps:
+            status[STOP] = HORIZON
+            return
+        stage[:] = s + (0.5 * dt) * k1
+        evaluate(t + 0.5 * dt, stage, k2, scratch, False, held_u, held_rate, o.period == 0, nx, p)
+        stage[:] = s + (0.5 * dt) * k2
+        evaluate(t + 0.5 * dt, stage, k3, scratch, False, held_u, held_rate, o.period == 0, nx, p)
+        stage[:] = s + dt * k3
+        evaluate(t + dt, stage, k4, scratch, False, held_u, held_rate, o.period == 0, nx, p)
+        s[:] = s + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        status[HAVE_K4] = 1
+        status[STEP] = step + 1

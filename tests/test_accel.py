@@ -1,0 +1,195 @@
+"""The compiled path: the same laws compiled by numba give the interpreted path's numbers to a
+stated tolerance; a run never waits for a compiler it has not asked for; a damaged or stale
+compiled form is never used; importing the package starts nothing.
+
+The tests that compile (about a minute or two each, once per session) are marked slow.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rled_redundant import accel, metrics
+from rled_redundant.engine import simulate
+from rled_redundant.exceptions import CompileError
+from rled_redundant.scenario import build, load_scenario, paper_scenario, run
+
+#: How far the two paths may differ: the same operations, but numba's and NumPy's kernels
+#: (LAPACK, BLAS, libm) round differently, and the voltage loop amplifies a difference of the
+#: desired current by L/τ_f ≈ 4500.
+RTOL = 1e-7
+
+
+def _user_laws(tmp_path: Path, body: str) -> Path:
+    path = tmp_path / "my_laws.py"
+    path.write_text(textwrap.dedent(body))
+    return path
+
+
+SUBTASK = """
+    import numpy as np
+
+    def pull_to(q, v, known, p):
+        \"\"\"g = −k (q − q*), ġ = −k q̇: every joint pulled towards q*.\"\"\"
+        return -p.gain * (q - p.target), -p.gain * v
+"""
+
+
+def _user_scenario(tmp_path: Path, body: str = SUBTASK):
+    _user_laws(tmp_path, body)
+    path = tmp_path / "mine.toml"
+    path.write_text('extends = "paper"\n[subtask]\nkind = "my_laws.py:pull_to"\ngain = 2.0\ntarget = [0.3, 0.9, 0.9]\n')
+    return load_scenario(path)
+
+
+def test_importing_the_package_starts_no_compiler_and_no_process():
+    code = "import sys, rled_redundant, rled_redundant.scenario, rled_redundant.engine; print(sorted(m for m in ('numba', 'llvmlite') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_a_run_with_no_compiled_form_goes_interpreted_at_once():
+    setup = build(paper_scenario("g1").replace(**{"simulation.horizon": 0.05}))
+    assert accel.status(setup.composition) in ("missing", "ready")
+    if accel.status(setup.composition) == "missing":
+        assert accel.load(setup.composition) is None
+        res = simulate(setup.system, setup.scenario.simulation, engine="auto")
+        assert res.config["engine"] == "interpreted" and res.completed
+        with pytest.raises(CompileError, match="rled-redundant compile"):
+            simulate(setup.system, setup.scenario.simulation, engine="compiled")
+
+
+def test_the_compiled_path_can_be_turned_off(monkeypatch):
+    monkeypatch.setenv("RLED_REDUNDANT_COMPILE", "0")
+    ok, why = accel.available()
+    assert not ok and "RLED_REDUNDANT_COMPILE" in why
+    setup = build(paper_scenario("g1"))
+    assert accel.status(setup.composition) == "missing" and accel.load(setup.composition) is None
+
+
+def test_the_key_follows_the_source_of_every_law_the_configuration_reaches(tmp_path):
+    scenario = _user_scenario(tmp_path)
+    key = accel.key(build(scenario).composition)
+    assert key == accel.key(build(scenario).composition)  # stable
+    law = tmp_path / "my_laws.py"
+    law.write_text(law.read_text().replace("-p.gain * v", "-p.gain * v * 1.0"))
+    from rled_redundant import userlaws
+
+    for name in [m for m in sys.modules if m.startswith("rled_user_my_laws")]:
+        del sys.modules[name]  # a new process would load the edited file
+    assert accel.key(build(load_scenario(tmp_path / "mine.toml")).composition) != key
+    assert userlaws  # (the module that loads user files)
+
+
+def test_a_background_preparation_is_not_started_twice_nor_when_turned_off(tmp_path, monkeypatch):
+    setup = build(paper_scenario("g3", "baseline"))
+    comp = setup.composition
+    monkeypatch.setenv("RLED_REDUNDANT_BACKGROUND", "0")
+    assert accel.prepare_in_background({"scenario": setup.scenario.to_dict()}, comp) is None
+    monkeypatch.setenv("RLED_REDUNDANT_BACKGROUND", "1")
+    where = accel.folder(comp)
+    where.mkdir(parents=True, exist_ok=True)
+    (where / "lock").write_text(f"{os.getpid()}\n")  # another process at it (this one, alive)
+    try:
+        assert accel.status(comp) == "preparing"
+        assert accel.prepare_in_background({"scenario": setup.scenario.to_dict()}, comp) is None
+    finally:
+        (where / "lock").unlink()
+    (where / "lock").write_text("999999999\n")  # a dead process's lock is cleared
+    assert accel.status(comp) == "missing"
+
+
+# ---- the compiled path itself (compiles)
+
+
+@pytest.fixture(scope="module")
+def compiled_g1():
+    setup = build(paper_scenario("g1").replace(**{"simulation.horizon": 0.5}))
+    accel.compile(setup.composition, setup.scenario.simulation)
+    return setup
+
+
+@pytest.mark.slow
+def test_the_compiled_path_gives_the_interpreted_numbers(compiled_g1):
+    setup = compiled_g1
+    a = simulate(setup.system, setup.scenario.simulation, engine="interpreted")
+    b = simulate(setup.system, setup.scenario.simulation, engine="compiled")
+    assert (a.config["engine"], b.config["engine"]) == ("interpreted", "compiled")
+    assert a.completed and b.completed
+    np.testing.assert_allclose(metrics.l2_per_coordinate(b), metrics.l2_per_coordinate(a), rtol=RTOL)
+    for name in ("q", "v", "I", "U", "e", "W_norm", "lyapunov"):
+        scale = np.max(np.abs(a[name]))
+        assert np.max(np.abs(b[name] - a[name])) <= RTOL * scale, f"{name} differs beyond {RTOL} of its scale"
+    for name in ("I", "U", "e"):
+        np.testing.assert_allclose(b.peaks[name], a.peaks[name], rtol=RTOL)
+    assert accel.status(setup.composition) == "ready"
+
+
+@pytest.mark.slow
+def test_auto_takes_the_compiled_form_when_it_is_ready(compiled_g1):
+    res = run(compiled_g1.scenario, engine="auto")
+    assert res.config["engine"] == "compiled" and res.completed
+
+
+@pytest.mark.slow
+def test_a_damaged_compiled_form_is_removed_and_the_run_goes_interpreted(compiled_g1, capsys):
+    comp = compiled_g1.composition
+    where = accel.folder(comp)
+    marker = json.loads((where / "ready.json").read_text())
+    victim = where / next(iter(marker["files"]))
+    victim.write_bytes(victim.read_bytes()[:-7] + b"garbage")
+    fresh = build(compiled_g1.scenario).composition
+    assert accel.load(fresh) is None
+    assert "damaged" in capsys.readouterr().err
+    assert accel.status(fresh) == "missing" and not where.exists()
+    accel.compile(fresh, compiled_g1.scenario.simulation)  # made again (the laws' cache makes it quick)
+    assert accel.status(fresh) == "ready"
+
+
+@pytest.mark.slow
+def test_a_users_numpy_subtask_gets_the_compiled_path(tmp_path):
+    scenario = _user_scenario(tmp_path).replace(**{"simulation.horizon": 0.3})
+    setup = build(scenario)
+    accel.compile(setup.composition, scenario.simulation)
+    a = simulate(setup.system, scenario.simulation, engine="interpreted")
+    b = simulate(setup.system, scenario.simulation, engine="compiled")
+    assert b.config["engine"] == "compiled" and b.completed
+    np.testing.assert_allclose(b["g"], a["g"], rtol=RTOL, atol=1e-12)
+    np.testing.assert_allclose(metrics.l2_per_coordinate(b), metrics.l2_per_coordinate(a), rtol=RTOL)
+
+
+@pytest.mark.slow
+def test_a_law_numba_cannot_compile_fails_once_and_runs_interpreted(tmp_path):
+    body = """
+        def pull_to(q, v, known, p):
+            g = [float(x) for x in q]   # a Python list of floats: numba compiles it, but not what follows
+            return {"g": g}["g"], v
+    """
+    scenario = _user_scenario(tmp_path, body).replace(**{"simulation.horizon": 0.01})
+    setup = build(scenario)
+    with pytest.raises(CompileError, match="could not compile"):
+        accel.compile(setup.composition, scenario.simulation)
+    assert accel.status(setup.composition).startswith("failed: ")
+
+
+@pytest.mark.slow
+def test_a_background_preparation_makes_the_next_run_compiled(tmp_path, monkeypatch):
+    monkeypatch.setenv("RLED_REDUNDANT_BACKGROUND", "1")
+    scenario = paper_scenario("g1", "baseline").replace(**{"simulation.horizon": 0.2})
+    setup = build(scenario)
+    where = accel.prepare_in_background({"scenario": scenario.to_dict(), "source": None}, setup.composition)
+    assert where is not None and accel.status(setup.composition) in ("preparing", "ready")
+    deadline = time.time() + 900
+    while accel.status(setup.composition) == "preparing" and time.time() < deadline:
+        time.sleep(2)
+    assert accel.status(setup.composition) == "ready", (where / "prepare.log").read_text()
+    assert run(scenario, engine="auto").config["engine"] == "compiled"
