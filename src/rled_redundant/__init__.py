@@ -6,8 +6,8 @@ package starts nothing (no compiler, no background process).
 
 from .exceptions import (
     CompileError, FrameNotFoundError, MalformedUrdfError, ParameterError, ResultsError, RledError, RobotModelError,
-    ScenarioError, SimulationDiverged, SingularConfigurationError, StateSizeError, UnsupportedRobotError,
-    UrdfNotFoundError,
+    ScenarioError, SimulationDiverged, SingularConfigurationError, SingularMassMatrixError, StateSizeError,
+    UnsupportedRobotError, UrdfNotFoundError,
 )
 from .model import GRAVITY_ALONG_AXES, GRAVITY_IN_PLANE, InertialPerturbation, KnownTerms, RobotModel, TaskKind
 from .urdf import PAPER_3R, PLANAR_4R, PlanarArmSpec, planar_arm_urdf
@@ -16,7 +16,8 @@ __version__ = "0.2.0"
 
 __all__ = [
     "CompileError", "FrameNotFoundError", "MalformedUrdfError", "ParameterError", "ResultsError", "RledError",
-    "RobotModelError", "ScenarioError", "SimulationDiverged", "SingularConfigurationError", "StateSizeError",
+    "RobotModelError", "ScenarioError", "SimulationDiverged", "SingularConfigurationError", "SingularMassMatrixError",
+    "StateSizeError",
     "UnsupportedRobotError", "UrdfNotFoundError", "GRAVITY_ALONG_AXES", "GRAVITY_IN_PLANE", "InertialPerturbation",
     "KnownTerms", "RobotModel", "TaskKind", "PAPER_3R", "PLANAR_4R", "PlanarArmSpec", "planar_arm_urdf",
 ]

@@ -37,6 +37,10 @@ class SingularConfigurationError(RobotModelError):
     """The task Jacobian is (close to) rank deficient where it must not be."""
 
 
+class SingularMassMatrixError(RobotModelError):
+    """The mass matrix M(q) is singular (a joint that moves no inertia): eq. 6 has no q̈."""
+
+
 class ParameterError(RledError, ValueError):
     """A parameter is out of its admissible range (e.g. a non-positive inductance)."""
 
@@ -51,6 +55,15 @@ class ScenarioError(RledError, ValueError):
 
 class SimulationDiverged(RledError):
     """Raised only on request; normally a diverging run ends with a status instead."""
+
+
+class SweepInterrupted(RledError):
+    """Ctrl-C during a sweep: the rows finished before it stay in its table, which a resume
+    finishes; ``result`` holds them (a :class:`~rled_redundant.sweep.SweepResult`)."""
+
+    def __init__(self, message: str, result=None) -> None:
+        super().__init__(message)
+        self.result = result
 
 
 class ResultsNotFoundError(RledError, FileNotFoundError):

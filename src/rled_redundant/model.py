@@ -27,6 +27,7 @@ from .exceptions import (
     MalformedUrdfError,
     ParameterError,
     SingularConfigurationError,
+    SingularMassMatrixError,
     StateSizeError,
     UnsupportedRobotError,
 )
@@ -43,11 +44,15 @@ __all__ = [
     "RobotModel",
     "known_terms",
     "forward_dynamics",
+    "inertia_defect",
     "SINGULAR_TOLERANCE",
+    "MASS_TOLERANCE",
 ]
 
 #: Smallest singular value of J below which a configuration counts as singular [m/rad or rad/rad].
 SINGULAR_TOLERANCE = 1e-3
+#: Smallest eigenvalue of M(q) relative to its largest below which M counts as singular [-].
+MASS_TOLERANCE = 1e-12
 
 #: Gravity in the plane of motion of a planar arm whose joints turn about z: a vertical arm [m/s²].
 GRAVITY_IN_PLANE = (0.0, -9.81, 0.0)
@@ -407,11 +412,63 @@ class RobotModel:
                 + (hint or "Start from a configuration away from the singularity (bend the arm, e.g. the elbow).")
             )
 
+    def check_mass_matrix(self, q: np.ndarray, *, hint: str = "") -> None:
+        """Raise :class:`SingularMassMatrixError` if M(q) is singular (:func:`inertia_defect`):
+        then q̈ = M⁻¹(…) (eq. 6) does not exist. ``hint`` says what to change."""
+        defect, joints = _inertia_defect(self, self.mass_matrix(q))
+        if defect:
+            raise SingularMassMatrixError(
+                f"The mass matrix M(q) of {self.source} is singular at q = "
+                f"{np.array2string(np.asarray(q), precision=4)} rad: {defect}, so the forward dynamics (eq. 6) do "
+                "not exist. " + (hint or _inertia_hint(joints)))
+
     def __repr__(self) -> str:
         return (
             f"RobotModel({self.source!r}, tip_frame={self.tip_frame!r}, task={self.task.value}, "
             f"n={self.n}, m={self.m}, gravity={self.gravity})"
         )
+
+
+def inertia_defect(robot: "RobotModel", M: np.ndarray) -> str:
+    """What makes the mass matrix ``M`` (n×n, of ``robot``) singular, naming joints; "" when it
+    is regular (its smallest eigenvalue above ``MASS_TOLERANCE`` times its largest).
+
+    A joint j with M_jj ≈ 0 moves no inertia: the links it carries have no mass and no
+    inertia about its axis (e.g. links with no ``<inertial>`` in the URDF). Otherwise M
+    vanishes along a combination of joint velocities, which is named."""
+    return _inertia_defect(robot, M)[0]
+
+
+def _inertia_defect(robot: "RobotModel", M: np.ndarray) -> tuple[str, list[str]]:
+    M = np.asarray(M, dtype=float)
+    if not np.all(np.isfinite(M)):
+        return "it is not finite", []
+    eigenvalues, vectors = np.linalg.eigh(0.5 * (M + M.T))
+    scale = max(float(np.max(np.abs(eigenvalues), initial=0.0)), np.finfo(float).tiny)
+    if eigenvalues.size and eigenvalues[0] > MASS_TOLERANCE * scale:
+        return "", []
+    names = robot.joint_names
+    diagonal = np.diag(M)
+    empty = [j for j in range(M.shape[0]) if diagonal[j] <= MASS_TOLERANCE * scale]
+    if empty:
+        joints = [names[j] for j in empty]
+        which = ", ".join(f"M[{names[j]}, {names[j]}] = {diagonal[j]:.3g}" for j in empty)
+        one = len(joints) == 1
+        return (f"{' and '.join(joints)} {'moves' if one else 'move'} no inertia ({which}: the links "
+                f"{'it carries' if one else 'they carry'} have no mass and no inertia about "
+                f"{'its axis' if one else 'their axes'})"), joints
+    direction = vectors[:, 0] / np.max(np.abs(vectors[:, 0]))
+    parts = [(direction[j], names[j]) for j in range(direction.size) if abs(direction[j]) > 0.05]
+    combination = " ".join(f"{'−' if c < 0 else '+'} {abs(c):.2g} {name}" for c, name in parts).lstrip("+ ")
+    return (f"it moves no inertia along the joint velocity {combination} (smallest eigenvalue "
+            f"{eigenvalues[0]:.3g}, largest {eigenvalues[-1]:.3g})"), [name for _, name in parts]
+
+
+def _inertia_hint(joints: list[str]) -> str:
+    where = " and ".join(joints) if joints else "every joint"
+    return (f"Give the links moved by {where} a mass and an inertia in the URDF (an <inertial> element with a "
+            f"positive mass and inertia), or lock {'those joints' if len(joints) != 1 else 'that joint'} "
+            "(robot.locked_joints).")
 
 
 class KnownTerms(NamedTuple):

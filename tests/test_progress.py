@@ -1,0 +1,115 @@
+"""Progress of runs in worker processes: the board the workers write and the parent reads, its
+one line for a whole batch, the timer beats, and what `rled-redundant sweep` prints while its
+runs go on."""
+
+from __future__ import annotations
+
+import multiprocessing
+import re
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import pytest
+
+from rled_redundant import cli
+from rled_redundant.progress import RunBoard, activate, duration, every, reporter
+from rled_redundant.scenario import paper_scenario, run
+
+
+def board_of(*horizons: float, workers: int = 1) -> RunBoard:
+    return RunBoard([(k, f"run {k}", h) for k, h in enumerate(horizons)], workers=workers)
+
+
+def test_the_line_names_the_runs_going_how_far_and_the_time_left():
+    board = board_of(20.0, 20.0, 10.0, workers=2)
+    start = board.started
+    assert board.line(start + 0.5) == "[       0 s] 0/3 runs finished; starting; time left: estimating"
+    board.start(0)
+    board.report(0, 0.25)  # 5 of 20 s
+    board.report(1, 0.1)   # a first report also marks a run as going
+    assert board.running() == [("run 0", 5.0, 20.0), ("run 1", 2.0, 20.0)]
+    # 7 simulated seconds in 14 s on 2 workers, 0.25 s/s each: run 0 ends in 60 s, run 1 in 72 s, and
+    # run 2 (10 s) goes on run 0's worker: 100 s
+    assert board.line(start + 14.0) == ("[      14 s] 0/3 runs finished; running run 0 5.0/20 s, run 1 2.0/20 s; "
+                                        "about 1 min 40 s left")
+    board.finish(0, 2.5)  # stopped early: its remaining time is no work left
+    assert board.finished == 1 and board.running() == [("run 1", 2.0, 20.0)]
+    # 4.5 s in 14 s on 2 workers; run 2 on the idle worker ends before run 1: the time left is run 1's alone
+    assert board.time_left(start + 14.0) == pytest.approx(18.0 * 14.0 * 2 / 4.5)
+    board.finish(1)
+    board.finish(2, float("nan"))  # a run that failed before it began
+    assert board.line(start + 20.0) == "[      20 s] 3/3 runs finished"
+
+
+def test_durations_read_as_a_person_says_them():
+    assert [duration(s) for s in (0.4, 42, 65, 3599, 3720)] == ["0 s", "42 s", "1 min 05 s", "59 min 59 s",
+                                                                 "1 h 02 min"]
+
+
+def test_a_reporter_writes_only_on_the_active_board():
+    board = board_of(1.0)
+    assert reporter(0) is None  # no board in this process
+    with board.active():
+        assert reporter("unknown") is None
+        report = reporter(0)
+        assert board.running() == [("run 0", 0.0, 1.0)]
+        report(0.5)
+        assert board.running() == [("run 0", 0.5, 1.0)]
+    assert reporter(0) is None
+
+
+def _run_in_worker(key):
+    scenario = paper_scenario("g1").replace(**{"simulation.horizon": 0.6})
+    return run(scenario, engine="interpreted", progress=reporter(key)).final_time
+
+
+@pytest.mark.parametrize("method", ["fork", "spawn"])
+def test_workers_report_to_the_parent_through_shared_memory(method):
+    if method not in multiprocessing.get_all_start_methods():
+        pytest.skip(f"no {method} start method here")
+    ctx = multiprocessing.get_context(method)
+    board = RunBoard([("a", "a", 0.6)], context=ctx)
+    seen = []
+    with ProcessPoolExecutor(1, mp_context=ctx, initializer=activate, initargs=(board,)) as pool:
+        future = pool.submit(_run_in_worker, "a")
+        while not future.done():
+            seen.append(board.running())
+            time.sleep(0.02)
+        assert future.result() == pytest.approx(0.6)
+    reached = [going[0][1] for going in seen if going]
+    assert reached and 0.0 < max(reached) <= 0.6  # the parent saw the worker's run part-way
+
+
+def test_beats_come_from_a_timer_in_the_main_thread():
+    beats = []
+    with every(0.05, lambda: beats.append(time.perf_counter())):
+        end = time.perf_counter() + 0.5
+        while time.perf_counter() < end:
+            time.sleep(0.01)
+    count = len(beats)
+    time.sleep(0.15)
+    assert count >= 5 and len(beats) == count  # and none after the block
+
+
+def test_a_beat_that_fails_never_breaks_the_work():
+    def bad():
+        raise RuntimeError("reentrant call")
+
+    with every(0.02, bad):
+        time.sleep(0.2)
+
+
+def test_sweep_prints_the_runs_going_while_they_run(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(cli, "PROGRESS_EVERY", 0.25)
+    code = cli.main(["sweep", "paper", "--runs", "1", "--seed", "3", "--horizon", "0.4", "--workers", "2",
+                     "--out", str(tmp_path), "--engine", "interpreted"])
+    assert code == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == ("sweep: 1 draw × 2 controllers = 2 runs of 0.4 s on 2 local process(es); a line every "
+                        "0.25 s and one per finished run")
+    going = [line for line in lines if "; running draw 0 " in line]
+    assert going, lines
+    assert all(re.match(r"sweep \[ *\d+ s\] [0-2]/2 runs finished; running draw 0 ", line) for line in going)
+    shown = [float(t) for line in going for t in re.findall(r"draw 0 \w+ ([\d.]+)/0\.4 s", line)]
+    assert any(0.0 < t < 0.4 for t in shown), going  # the workers' simulated time, seen by the parent
+    assert re.match(r"sweep \[ *\d+ s\] 2/2 runs finished$", [line for line in lines if "runs finished" in line][-1])
