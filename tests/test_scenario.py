@@ -356,7 +356,7 @@ def test_a_subtask_of_ones_own_that_cannot_be_used_is_refused_by_name(tmp_path, 
     ("simulation = 3\n", r"\[simulation\] must be a table"),
     ("[simulation]\nhorizon = \n", r"is not valid TOML"),
     ("[controller\nK1 = 1\n", r"is not valid TOML"),
-    ("[controller]\nkind = 'pid'\n", r"controller\.kind = 'pid' is not known; use one of \['baseline', 'proposed'\]"),
+    ("[controller]\nkind = 'pid'\n", r"controller\.kind = 'pid' is not known; use one of \['baseline', 'cascade', 'proposed'\]"),
     ("[controller]\nbaseline_plant = 'hydraulic'\n",
      r"controller\.baseline_plant = 'hydraulic': use 'rled' or 'torque'"),
     ("[controller]\nfeedforward = 'magic'\n", r"controller\.feedforward = 'magic' is not one of \['none', 'filter'\]"),
@@ -378,7 +378,7 @@ def test_a_subtask_of_ones_own_that_cannot_be_used_is_refused_by_name(tmp_path, 
     ("[plant]\nfriction_kind = 'sticky'\n",
      r"plant\.friction_kind = 'sticky' is not one of \['aligned', 'per_joint'\]"),
     ("[sweep]\nmass = [1.2, 0.8]\n", r"sweep\.mass = \(1\.2, 0\.8\): give \[low, high\] with low <= high"),
-    ("[sweep]\ncontrollers = ['pid']\n", r"sweep\.controllers = \['pid'\]: name each of \['baseline', 'proposed'\]"),
+    ("[sweep]\ncontrollers = ['pid']\n", r"sweep\.controllers = \['pid'\]: name each of \['baseline', 'cascade', 'proposed'\]"),
     ("[solver]\nkind = 'rk4'\n", r"has no tables"),
     ("name = 'x'\nsolver = 1\n[simulation]\nhorizon = 1.0\n", r"Unknown top-level key\(s\) \['solver'\]"),
     ("name = 3\n[simulation]\nhorizon = 1.0\n", r"name = 3: give a string"),
@@ -415,7 +415,7 @@ def test_bad_values_are_refused_when_built(tmp_path, text, match):
 
 def test_every_section_is_a_table_of_its_own():
     assert SECTIONS == ("robot", "motors", "plant", "known_model", "reference", "subtask", "controller", "initial",
-                        "simulation", "sweep")
+                        "simulation", "sensors", "sweep", "verdict")
     for section in SECTIONS:
         with pytest.raises(ScenarioError, match=rf"\[{section}\] must be a table"):
             Scenario({section: [1, 2]})

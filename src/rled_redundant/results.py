@@ -25,7 +25,7 @@ __all__ = ["Results", "COMPLETED", "INTERRUPTED", "FORMAT"]
 COMPLETED = "completed"
 INTERRUPTED = "interrupted"
 FORMAT = "rled_redundant results 2"  # the tag a results file carries in its metadata
-_GROUPS = {"signal": "signals", "peak": "peaks", "mean": "means", "local_error": "local_errors"}
+_GROUPS = {"signal": "signals", "peak": "peaks", "mean": "means", "local_error": "local_errors", "range": "ranges"}
 
 
 @dataclass
@@ -44,7 +44,11 @@ class Results:
             the controller's as ``controller.<name>``).
         means: signal → its mean over every step.
         local_errors: state part → the largest local error estimate of one step.
+        ranges: state part → its least and greatest value over every step, shape (2, …).
         final_state: the joint state at the last step.
+        steps: the steps the run took (its signals' means are over these).
+        verdict: whether its numbers mean anything (:mod:`rled_redundant.verdict`), as data:
+            ``{"level": …, "reasons": […]}``, or None when nobody judged it.
     """
 
     t: np.ndarray
@@ -55,7 +59,10 @@ class Results:
     peaks: dict[str, np.ndarray] = field(default_factory=dict)
     means: dict[str, np.ndarray] = field(default_factory=dict)
     local_errors: dict[str, np.ndarray] = field(default_factory=dict)
+    ranges: dict[str, np.ndarray] = field(default_factory=dict)
     final_state: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    steps: int = 0
+    verdict: dict | None = None
 
     @property
     def completed(self) -> bool:
@@ -83,7 +90,8 @@ class Results:
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
-        meta = {"format": FORMAT, "config": self.config, "status": self.status, "wall_time": self.wall_time}
+        meta = {"format": FORMAT, "config": self.config, "status": self.status, "wall_time": self.wall_time,
+                "steps": self.steps, "verdict": self.verdict}
         arrays = {"t": self.t, "final_state": self.final_state, "meta": np.array(json.dumps(meta))}
         for prefix, attr in _GROUPS.items():
             arrays.update({f"{prefix}__{k}": np.asarray(v) for k, v in getattr(self, attr).items()})
@@ -143,4 +151,5 @@ class Results:
                                "truncated. Run the scenario again to write it anew.") from None
         return cls(t=t, signals=groups["signals"], config=meta["config"], status=meta["status"],
                    wall_time=float(meta.get("wall_time", 0.0)), peaks=groups["peaks"], means=groups["means"],
-                   local_errors=groups["local_errors"], final_state=final)
+                   local_errors=groups["local_errors"], ranges=groups["ranges"], final_state=final,
+                   steps=int(meta.get("steps", 0)), verdict=meta.get("verdict"))

@@ -49,6 +49,8 @@ from .reference import REFERENCES, OrientationSpec, exp_turning, orientation_val
 from .results import Results
 from .userlaws import is_user_kind, load_object
 from .userlaws import values as user_values
+from .sensors import SensorSpec, digital, sensor_values
+from .verdict import VerdictSpec, fit, judge, step_check
 from .schema import NONNEGATIVE, POSITIVE, Parameters, numbers, param, sized, to_plain
 
 __all__ = [
@@ -256,9 +258,7 @@ class ControllerSpec:
 
 
 SECTIONS = ("robot", "motors", "plant", "known_model", "reference", "subtask", "controller", "initial", "simulation",
-            "sweep")
-_PLAIN = {"robot": RobotSpec, "motors": MotorSpec, "plant": PlantSpec, "known_model": InertialPerturbation,
-          "initial": InitialSpec, "simulation": SimulationOptions, "sweep": SweepSpec}
+            "sensors", "sweep", "verdict")
 
 
 class Scenario:
@@ -295,7 +295,9 @@ class Scenario:
         self.controller = ControllerSpec.from_table(data.get("controller", {}), "controller", where)
         self.initial: InitialSpec = InitialSpec.from_table(data.get("initial", {}), "initial")
         self.simulation: SimulationOptions = SimulationOptions.from_table(data.get("simulation", {}), "simulation")
+        self.sensors: SensorSpec = SensorSpec.from_table(data.get("sensors", {}), "sensors")
         self.sweep: SweepSpec = SweepSpec.from_table(data.get("sweep", {}), "sweep")
+        self.verdict: VerdictSpec = VerdictSpec.from_table(data.get("verdict", {}), "verdict")
 
     @property
     def name(self) -> str:
@@ -496,20 +498,26 @@ def build(scenario: Scenario) -> Setup:
     subtask = Component(law=skind.law, values=subtask_values, signals=Subtask, name=skind.name)
 
     dims = {"n": n, "m": m}
-    context = Context(known=known_model, known_motors=known_motors, dims=dims)
+    supply = None if motors is None or not np.all(np.isfinite(motors.voltage_limit)) else motors.voltage_limit
+    context = Context(known=known_model, known_motors=known_motors, dims=dims, supply=supply)
     gains = scenario.controller.gains
     dims.update(ckind.dims(gains, context))
-    context = Context(known=known_model, known_motors=known_motors, dims=dims)
+    context = Context(known=known_model, known_motors=known_motors, dims=dims, supply=supply)
     values = ckind.values(gains, context)
     derived = None if ckind.lyapunov is None else _lyapunov(ckind, gains)
     controller = Component(law=ckind.law, values=values, state=ckind.state, signals=ckind.signals,
                            initial=ckind.initial(gains, values, dims), derived=derived, name=ckind.name)
+    sim = scenario.simulation
+    sensor = None if scenario.sensors.is_exact else Component(
+        law=digital, values=sensor_values(scenario.sensors, n, sim.dt * (sim.control_period or 1)), name="digital")
     system = System(plant=plant, controller=controller, reference=reference, task=task, subtask=subtask,
-                    known=known_model, dims=dims)
+                    known=known_model, dims=dims, sensor=sensor)
     system = _with_start(scenario, system, true_model, q_guess, orientation if pose else None, ckind)
     x0 = system.plant.initial
     config = {"scenario": scenario.to_dict(), "source": None if scenario.source is None else str(scenario.source),
               "robot": _robot_config(scenario, true_model), "controller": {"kind": ckind.name, "doc": ckind.doc},
+              "motors": None if motors is None else {k: [None if not np.isfinite(x) else float(x) for x in v]
+                                                     for k, v in motors._asdict().items()},
               "x0": {k: np.asarray(v).tolist() for k, v in x0._asdict().items()},
               "unused_controller_keys": list(scenario.controller.unused)}
     return Setup(scenario=scenario, system=system, true_model=true_model, known_model=known_model, config=config)
@@ -599,6 +607,7 @@ def _with_start(scenario: Scenario, system: System, model: RobotModel, q_guess, 
             raise ScenarioError("initial.direction must be a non-zero vector.")
         q0 = model.inverse_kinematics(position + init.offset * direction / np.linalg.norm(direction), q0,
                                       rotation=rotation)
+    model.check_mass_matrix(q0)  # first: a joint that moves no inertia is no singularity of the Jacobian
     model.check_regular(q0, hint=(
         "This is the initial configuration (inverse kinematics from initial.q_guess to the reference at t = 0): "
         "change initial.q_guess (e.g. bend the elbow so the arm is neither stretched nor folded) or move the "
@@ -644,10 +653,39 @@ def _first_signals(system: System) -> dict:
     return out
 
 
-def run(scenario: Scenario, *, progress: Callable[[float], None] | None = None, engine: str = "auto") -> Results:
-    """Build and simulate ``scenario`` (see :func:`~rled_redundant.engine.simulate`)."""
+def run(scenario: Scenario, *, progress: Callable[[float], None] | None = None, engine: str = "auto",
+        check_step: bool = False) -> Results:
+    """Build and simulate ``scenario`` (see :func:`~rled_redundant.engine.simulate`), and judge
+    the run (:func:`~rled_redundant.verdict.judge`: its ``verdict``), with ``check_step`` also by
+    rerunning its first second at dt and dt/2 (:func:`~rled_redundant.verdict.step_check`)."""
     setup = build(scenario)
-    return simulate(setup.system, scenario.simulation, config=setup.config, progress=progress, engine=engine)
+    results = simulate(setup.system, scenario.simulation, config=setup.config, progress=progress, engine=engine)
+    results.verdict = judge_run(setup, results, engine=engine, check_step=check_step).to_dict()
+    return results
+
+
+def judge_run(setup: Setup, results: Results, *, engine: str = "auto", check_step: bool = False):
+    """The verdict on a run of ``setup``: :func:`~rled_redundant.verdict.judge` with the true
+    arm's limits, the scenario's thresholds, whether its gains and step fit
+    (:func:`~rled_redundant.verdict.fit`), and with ``check_step`` the rerun of its first second."""
+    spec = setup.scenario.verdict
+    step = None
+    if check_step and results.completed:
+        window = min(1.0, setup.scenario.simulation.horizon)
+
+        def run_window(dt):
+            options = setup.scenario.simulation.replace(horizon=window, dt=dt, log_every=1)
+            return simulate(setup.system, options, engine=engine, config=setup.config)
+
+        step = step_check(run_window, results, window)
+    verdict = judge(results, setup.true_model, spec, step)
+    reasons = fit(setup, spec) + list(verdict.reasons)
+    from .verdict import INVALID, VALID, WARNINGS, Verdict
+
+    level = verdict.level
+    if level in (VALID, WARNINGS) and reasons:
+        level = INVALID if any(r.severity == "invalid" for r in reasons) else WARNINGS
+    return Verdict(level=level, reasons=tuple(reasons))
 
 
 PAPER_CASES = {"g1": "none", "g2": "manipulability", "g3": "case3_text"}

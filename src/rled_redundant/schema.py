@@ -322,6 +322,7 @@ class Parameters:
                 if isinstance(f.default, int) and not isinstance(f.default, bool):
                     if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool)):
                         raise ParameterError(f"{key} = {value!r}: give a whole number.")
+                if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)):
                     check_values(np.asarray(float(value)), meta.check, key, meta.unit)
             else:
                 value = numbers(value, key, meta.unit, meta.check, len(meta.shape))

@@ -200,6 +200,8 @@ _EXAMPLE_ROBOT_DATA = {
     "ur5": "ur_description/urdf/ur5_robot.urdf",
     "kinova": "kinova_description/robots/kinova.urdf",
     "xarm7": "xarm_description/urdf/xarm7.urdf",
+    "ur10": "ur_description/urdf/ur10_robot.urdf",
+    "z1": "z1_description/urdf/z1.urdf",
 }
 
 

@@ -261,12 +261,14 @@ def _run_once(comp, module) -> None:
     ns, row = comp.size, comp.row_size
     n = comp.system.plant.values.robot.n
     logs = Logs(t=np.zeros(2), state=np.zeros((2, comp.nx)), signals=np.zeros((2, row)), peak=np.zeros(row + ns),
-                total=np.zeros(row), error=np.zeros(ns), status=np.zeros(6, dtype=np.int64), value=np.zeros(1))
-    work = Work(*(np.zeros(ns) for _ in range(5)), np.zeros(row), np.zeros(row), np.zeros(n), np.zeros(ns - comp.nx))
+                total=np.zeros(row), low=np.zeros(ns), high=np.zeros(ns), error=np.zeros(ns),
+                status=np.zeros(6, dtype=np.int64), value=np.zeros(1))
+    work = Work(*(np.zeros(ns) for _ in range(5)), np.zeros(row), np.zeros(row), np.zeros(n), np.zeros(ns - comp.nx),
+                np.zeros(n))
     params = comp.params(native.handle(comp.system.known), native.handle(comp.system.plant.values.robot),
                          SimulationOptions())
     module.run(0, 1, comp.initial_state(), work, logs, params, Options(nx=comp.nx, dt=1e-3, steps=1, log_every=1,
-                                                                       period=0))
+                                                                       period=0, delay=0))
 
 
 def prepare_in_background(spec: dict, comp) -> Path | None:

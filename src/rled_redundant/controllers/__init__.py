@@ -3,14 +3,15 @@ sharing one task-space stage (:mod:`~rled_redundant.controllers.task_space`)."""
 
 from .base import Context, ControllerKind
 from .baseline import BASELINE, BASELINE_TORQUE, BaselineGains
+from .cascade import CASCADE, CascadeGains
 from .open_loop import ConstantGains, constant_controller
 from .proposed import PROPOSED, CurrentFeedforward, ProposedGains
 from .task_space import TaskSpaceGains, TaskTerms, pose_task, position_task
 
 #: The shipped controllers by their scenario name (``[controller] kind = ...``); the baseline's
 #: kind on a torque-driven arm is :data:`BASELINE_TORQUE`.
-CONTROLLERS: dict[str, ControllerKind] = {"proposed": PROPOSED, "baseline": BASELINE}
+CONTROLLERS: dict[str, ControllerKind] = {"proposed": PROPOSED, "baseline": BASELINE, "cascade": CASCADE}
 
 __all__ = ["Context", "ControllerKind", "CONTROLLERS", "PROPOSED", "BASELINE", "BASELINE_TORQUE", "ProposedGains",
-           "BaselineGains", "TaskSpaceGains", "CurrentFeedforward", "ConstantGains", "constant_controller",
+           "BaselineGains", "CascadeGains", "CASCADE", "TaskSpaceGains", "CurrentFeedforward", "ConstantGains", "constant_controller",
            "TaskTerms", "position_task", "pose_task"]

@@ -28,6 +28,7 @@ class Context(NamedTuple):
     known: Any            # the known model (RobotModel)
     known_motors: Any     # its motor model (Motors), or None on a torque-driven arm
     dims: dict            # n, m and the task's dimensions
+    supply: Any = None    # the drives' voltage limit per motor [V] (the true motors'), or None
 
 
 @dataclass(frozen=True)

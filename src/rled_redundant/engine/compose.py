@@ -73,6 +73,7 @@ class System:
     subtask: Component
     known: Any
     dims: dict = field(default_factory=dict)
+    sensor: Component | None = None  # what the controller measures (None: the exact state)
 
 
 class EngineParams(NamedTuple):
@@ -84,6 +85,7 @@ class EngineParams(NamedTuple):
     subtask: Any
     controller: Any
     plant: Any
+    sensor: Any
     plant_offsets: np.ndarray
     controller_offsets: np.ndarray
     signal_offsets: np.ndarray
@@ -96,6 +98,7 @@ class Options(NamedTuple):
     steps: int     # the run's last step
     log_every: int
     period: int    # the controller's sample period in steps, 0: continuous
+    delay: int     # 1: a sampled command reaches the plant one sample late (the computation's delay)
 
 
 class Work(NamedTuple):
@@ -108,6 +111,7 @@ class Work(NamedTuple):
     scratch: np.ndarray
     held_u: np.ndarray
     held_rate: np.ndarray
+    pending: np.ndarray   # with a delay: the command computed at the last sample, not yet applied
 
 
 class Logs(NamedTuple):
@@ -116,6 +120,8 @@ class Logs(NamedTuple):
     signals: np.ndarray  # (K, row size)
     peak: np.ndarray     # max |·| of every signal entry, then of every joint-state entry, over every step
     total: np.ndarray    # the sum of every signal entry over every step
+    low: np.ndarray      # the least value of every joint-state entry over every step
+    high: np.ndarray     # the greatest
     error: np.ndarray    # max over steps of |local error estimate| of every joint-state entry
     status: np.ndarray   # int64, see loop.py
     value: np.ndarray    # (1,) the value that stopped the run
@@ -158,6 +164,7 @@ class Composition:
         return EngineParams(
             known=known, reference=sys_.reference.values, task=sys_.task.values, subtask=sys_.subtask.values,
             controller=sys_.controller.values, plant=sys_.plant.values._replace(robot=plant_robot),
+            sensor=0.0 if sys_.sensor is None else sys_.sensor.values,
             plant_offsets=self.plant_layout.offsets, controller_offsets=self.controller_layout.offsets,
             signal_offsets=np.concatenate([lay.offsets for lay in self.signal_layouts.values()]).astype(np.int64),
             bounds=bounds)
@@ -214,6 +221,9 @@ def compose(system: System) -> Composition:
         "controller_law": system.controller.law, "PlantState": system.plant.state,
         "ControllerState": system.controller.state,
     }
+    from ..sensors import exact
+
+    bindings["sensor_law"] = exact if system.sensor is None else system.sensor.law
     from ..model import known_terms
     from ..redundancy import Subtask
 

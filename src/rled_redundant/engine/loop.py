@@ -5,6 +5,7 @@ puts it, unchanged, into a module of its own for each configuration, after bindi
 it leaves free: the components' laws —
 
 * ``plant_measure(x) -> y``, ``plant_law(t, x, u, p) -> (ẋ, signals)``,
+* ``sensor_law(t, y, p) -> y`` (what the controller reads of y: exact, or encoders and current sensors),
 * ``known_terms(robot, q, q̇) -> KnownTerms`` (the controller's known model),
 * ``reference_law(t, p)``, ``task_law(known, ref, q̇, p)``, ``subtask_law(q, q̇, known, p) -> (g, ġ)``,
 * ``controller_law(t, y, known, task, sub, x_c, p) -> (u, ẋ_c, signals)``,
@@ -17,7 +18,8 @@ the compiled one. Nothing here knows a component by name.
 The joint state ``s = [x_plant, x_controller]`` is integrated as one vector: the adaptive
 parameters by the same RK4 step as the arm and the motors. A sampled controller
 (``o.period`` > 0 steps) is evaluated at its samples only; in between its command and its
-state rate are held (RK4 of a constant rate is a forward-Euler step of its states).
+state rate are held (RK4 of a constant rate is a forward-Euler step of its states); with
+``o.delay`` its command reaches the plant at the next sample (one sample's computation).
 """
 
 import math
@@ -35,7 +37,7 @@ def closed_loop(t, s, rate, row, log, p):
     ``row``); the command."""
     x = unpack_plant(s, p.plant_offsets)
     xc = unpack_controller(s, p.controller_offsets)
-    y = plant_measure(x)
+    y = sensor_law(t, plant_measure(x), p.sensor)
     known = known_terms(p.known, y.q, y.v)
     ref = reference_law(t, p.reference)
     task = task_law(known, ref, y.v, p.task)
@@ -58,14 +60,23 @@ def held_loop(t, s, rate, row, u, held_rate, nx, p):
     write_plant_signals(row, p.signal_offsets, plant_signals)
 
 
-def evaluate(t, s, rate, row, log, held_u, held_rate, sample, nx, p):
+def evaluate(t, s, rate, row, log, work, sample, nx, p):
     """One RK4 stage: the closed loop (at every stage when continuous, at a sample when sampled,
-    where its command and state rate are kept to hold), else the held loop."""
+    where its command and state rate are kept to hold), else the held loop. With a delay the
+    plant gets the previous sample's command (the first sample's at the first)."""
+    held_u, held_rate, pending = work.held_u, work.held_rate, work.pending
     if sample:
         u = closed_loop(t, s, rate, row, log, p)
         if held_u.size:  # a sampled controller
-            held_u[:] = u
             held_rate[:] = rate[nx:]
+            if pending.size:  # the command computed now is applied at the next sample
+                if not math.isfinite(pending[0]):
+                    pending[:] = u
+                held_u[:] = pending
+                pending[:] = u
+                held_loop(t, s, rate, row, held_u, held_rate, nx, p)
+            else:
+                held_u[:] = u
     else:
         held_loop(t, s, rate, row, held_u, held_rate, nx, p)
 
@@ -97,18 +108,17 @@ def run(first, last, s, work, logs, p, o):
     state or signal that fails them is not logged: the status says what it was), the local
     error estimate ``(dt/6)(k₄ − k₁')`` of the previous step (k₁' this step's first stage: an
     embedded third-order pair with RK4), the log of every ``o.log_every``-th sample, the running
-    peak and sum of every signal and state entry (exact whatever is logged), then the three
-    other stages and the RK4 update. ``logs.status`` says where it is
+    peak and sum of every signal entry, the peak and range of every state entry (exact whatever
+    is logged), then the three other stages and the RK4 update. ``logs.status`` says where it is
     (step, samples logged) and why it stopped; a law's exception leaves it at the step that
     raised it."""
     k1, k2, k3, k4, stage, row, scratch = work.k1, work.k2, work.k3, work.k4, work.stage, work.row, work.scratch
-    held_u, held_rate = work.held_u, work.held_rate
     nx, dt = o.nx, o.dt
     status = logs.status
     for step in range(first, last):
         t = step * dt
         status[STEP] = step
-        evaluate(t, s, k1, row, True, held_u, held_rate, o.period == 0 or step % o.period == 0, nx, p)
+        evaluate(t, s, k1, row, True, work, o.period == 0 or step % o.period == 0, nx, p)
         if not check(s, row, p.bounds, status, logs.value):
             return
         if status[HAVE_K4] == 1:  # the previous step's local error, from its k4 and this k1
@@ -121,17 +131,19 @@ def run(first, last, s, work, logs, p, o):
             status[LOGGED] = k + 1
         logs.peak[:row.size] = np.maximum(logs.peak[:row.size], np.abs(row))
         logs.peak[row.size:] = np.maximum(logs.peak[row.size:], np.abs(s))
+        logs.low[:] = np.minimum(logs.low, s)
+        logs.high[:] = np.maximum(logs.high, s)
         logs.total[:] += row
         status[SUMMED] += 1
         if step == o.steps:
             status[STOP] = HORIZON
             return
         stage[:] = s + (0.5 * dt) * k1
-        evaluate(t + 0.5 * dt, stage, k2, scratch, False, held_u, held_rate, o.period == 0, nx, p)
+        evaluate(t + 0.5 * dt, stage, k2, scratch, False, work, o.period == 0, nx, p)
         stage[:] = s + (0.5 * dt) * k2
-        evaluate(t + 0.5 * dt, stage, k3, scratch, False, held_u, held_rate, o.period == 0, nx, p)
+        evaluate(t + 0.5 * dt, stage, k3, scratch, False, work, o.period == 0, nx, p)
         stage[:] = s + dt * k3
-        evaluate(t + dt, stage, k4, scratch, False, held_u, held_rate, o.period == 0, nx, p)
+        evaluate(t + dt, stage, k4, scratch, False, work, o.period == 0, nx, p)
         s[:] = s + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         status[HAVE_K4] = 1
         status[STEP] = step + 1

@@ -36,6 +36,8 @@ class SimulationOptions(Parameters):
                            check=POSITIVE)
     control_period: int | None = param(None, shape=None, optional=True, check=POSITIVE,
                                        doc="the controller's sample period in steps (none: evaluated in every RK4 stage)")
+    control_delay: bool = param(False, shape=None,
+                                doc="a sampled command reaches the plant one sample late (the computation's delay)")
     max_joint_velocity: float = param(50.0, unit="rad/s", doc="a run with |q̇_i| above this has diverged",
                                       check=POSITIVE)
     max_current: float = param(1e3, unit="A", doc="a run with |I_i| above this has diverged", check=POSITIVE)
@@ -52,6 +54,9 @@ class SimulationOptions(Parameters):
         if self.control_period is not None and self.control_period < 1:
             raise ParameterError(f"{key}.control_period = {self.control_period}: give 1 or more steps (or leave it "
                                  "out: the controller in every RK4 stage).")
+        if self.control_delay and self.control_period is None:
+            raise ParameterError(f"{key}.control_delay = true needs a sampled controller: set {key}.control_period "
+                                 "(the steps between samples), or leave control_delay out.")
         if self.dt > self.horizon:
             raise ParameterError(f"{key}.dt = {self.dt} s is longer than the horizon {self.horizon} s.")
         if self.horizon / self.dt > _MAX_STEPS:
@@ -84,14 +89,15 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
     capacity = steps // options.log_every + 1
     ns, row = comp.size, comp.row_size
     logs = Logs(t=np.zeros(capacity), state=np.zeros((capacity, comp.nx)), signals=np.zeros((capacity, row)),
-                peak=np.zeros(row + ns), total=np.zeros(row), error=np.zeros(ns), status=np.zeros(6, dtype=np.int64),
-                value=np.zeros(1))
+                peak=np.zeros(row + ns), total=np.zeros(row), low=np.full(ns, np.inf), high=np.full(ns, -np.inf),
+                error=np.zeros(ns), status=np.zeros(6, dtype=np.int64), value=np.zeros(1))
     nu = comp.system.plant.values.robot.n
     sampled = options.control_period is not None  # (only then are the command and ż_c held)
+    delayed = sampled and options.control_delay
     work = Work(*(np.zeros(ns) for _ in range(5)), np.zeros(row), np.zeros(row), np.zeros(nu if sampled else 0),
-                np.zeros(ns - comp.nx if sampled else 0))
+                np.zeros(ns - comp.nx if sampled else 0), np.full(nu if delayed else 0, np.nan))
     opts = Options(nx=comp.nx, dt=float(options.dt), steps=steps, log_every=int(options.log_every),
-                   period=int(options.control_period or 0))
+                   period=int(options.control_period or 0), delay=int(delayed))
     params = comp.params(known, robot, options)
     chunk = 2000 if path == "compiled" else 250
     status = COMPLETED
@@ -109,7 +115,7 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
     except KeyboardInterrupt:
         status = f"{INTERRUPTED} at t = {logs.status[loop.STEP] * options.dt:.3f} s (Ctrl-C)"
     except (RledError, ArithmeticError, np.linalg.LinAlgError) as exc:
-        status = _stopped(comp, logs, options, exc)
+        status = _stopped(comp, logs, options, exc, s)
     if progress is not None and status == COMPLETED:
         progress(1.0)
     results = _results(comp, logs, s, status, options, config, path, time.perf_counter() - started)
@@ -159,10 +165,67 @@ def _entry(comp: Composition, i: int) -> tuple[str, str, int]:
     return "joint", "s", i
 
 
-def _stopped(comp: Composition, logs: Logs, options: SimulationOptions, exc: BaseException) -> str:
+def _stopped(comp: Composition, logs: Logs, options: SimulationOptions, exc: BaseException,
+             state: np.ndarray | None = None) -> str:
+    """The status of a run that a law's exception stopped: its message, and for a singular matrix
+    (``LinAlgError``, ``SingularConfigurationError``) what is singular at the state where it
+    stopped — ``state``, the joint state at the start of the step that raised (else the last
+    logged sample)."""
     t = logs.status[loop.STEP] * options.dt
     message = str(exc) or type(exc).__name__
-    return f"stopped at t = {t:.3f} s: {message}"
+    status = f"stopped at t = {t:.3f} s: {message}"
+    from ..exceptions import SingularConfigurationError
+
+    if not isinstance(exc, (np.linalg.LinAlgError, SingularConfigurationError)):
+        return status
+    if state is None:
+        k = int(logs.status[loop.LOGGED])
+        if k == 0:
+            return status
+        state = logs.state[k - 1]
+    try:
+        found = _what_is_singular(comp, np.asarray(state, dtype=float))
+    except Exception:  # noqa: BLE001 — the law's own message is still the status
+        return status
+    return f"{status.rstrip('.')}. {found}"
+
+
+def _what_is_singular(comp: Composition, s: np.ndarray) -> str:
+    """Which of the task Jacobian (det(J Jᵀ), its smallest singular value) and the mass matrices
+    (the plant's M, the controller's M̂; a joint that moves no inertia named) is singular at ``s``."""
+    from ..model import inertia_defect, known_terms
+    from ..redundancy import GRAM_TOLERANCE
+
+    lay = comp.plant_layout
+    q, v = s[lay.slices["q"]], s[lay.slices["v"]]
+    where = f"At the state where it stopped (q = {np.array2string(q, precision=4)} rad)"
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        return f"{where} the joint state is no longer finite."
+    known, robot = comp.system.known, comp.system.plant.values.robot
+    terms = known_terms(known, q, v)
+    J = terms.J6[known.task.rows]
+    A = J @ J.T
+    m = A.shape[0]
+    det = float(np.linalg.det(A))
+    sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
+    jacobian_singular = not det > GRAM_TOLERANCE * (np.trace(A) / m) ** m  # the test of J⁺ (redundancy.pseudo_inverse)
+    jacobian = (f"the task Jacobian is {'singular' if jacobian_singular else 'regular'} "
+                f"(det(J Jᵀ) = {det:.3g}, smallest singular value {sigma:.3g})")
+    plant_defect = inertia_defect(robot, robot.mass_matrix(q))
+    known_defect = inertia_defect(known, terms.M)
+    if plant_defect == known_defect:
+        masses = "the mass matrices M (the plant's) and M̂ (the controller's known model) are " + (
+            f"singular: {plant_defect}" if plant_defect else "regular")
+    else:
+        masses = "; ".join(f"the mass matrix {name} is {f'singular: {text}' if text else 'regular'}"
+                           for name, text in (("M (the plant's)", plant_defect),
+                                              ("M̂ (the controller's known model)", known_defect)))
+    if not (plant_defect or known_defect):
+        tail = "" if jacobian_singular else (": neither is singular there, so the law met it within the step "
+                                             "(an RK4 stage)")
+        return f"{where}, {jacobian}; {masses}{tail}."
+    return (f"{where}, {jacobian}, {'and' if jacobian_singular else 'but'} {masses}. Give every moving link a mass "
+            "and an inertia in the URDF.")
 
 
 def _results(comp: Composition, logs: Logs, s: np.ndarray, status: str, options: SimulationOptions,
@@ -173,7 +236,7 @@ def _results(comp: Composition, logs: Logs, s: np.ndarray, status: str, options:
     for lay in comp.signal_layouts.values():
         signals.update(lay.columns(rows))
     summed = max(int(logs.status[loop.SUMMED]), 1)
-    peaks, means, errors = {}, {}, {}
+    peaks, means, errors, ranges = {}, {}, {}, {}
     for lay in comp.signal_layouts.values():
         for name, where in lay.slices.items():
             peaks[name] = logs.peak[where].reshape(lay.shapes[name]).copy()
@@ -184,10 +247,11 @@ def _results(comp: Composition, logs: Logs, s: np.ndarray, status: str, options:
             key = name if lay is comp.plant_layout else f"controller.{name}"
             peaks[key] = logs.peak[offset + where.start:offset + where.stop].reshape(lay.shapes[name]).copy()
             errors[key] = logs.error[where].reshape(lay.shapes[name]).copy()
+            ranges[key] = np.stack([logs.low[where], logs.high[where]]).reshape(2, *lay.shapes[name])
     derived = comp.system.controller.derived
     if derived is not None and K > 0:
         signals.update(derived(signals, comp.system.plant.values))
     return Results(t=logs.t[:K].copy(), signals=signals,
                    config={**(config or {}), "engine": path, "simulation": to_plain(options)},
                    status=status, wall_time=wall_time, peaks=peaks, means=means, local_errors=errors,
-                   final_state=s.copy())
+                   ranges=ranges, final_state=s.copy(), steps=int(logs.status[loop.SUMMED]))

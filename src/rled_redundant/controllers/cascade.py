@@ -1,0 +1,111 @@
+"""A classical cascade: what a drive maker would build, as a fair alternative to the paper's scheme.
+
+Outer loop, at the dynamic level: task-space computed torque on the known model with the
+paper's reference velocity and null-space subtask (eqs. 11–17),
+
+    τ_d = X̂(y) + K₁ r + Jᵀ e,      I_d = τ_d / K̂_m,
+
+X̂ = M̂ v̇_r + Ĉ v_r + Ĝ of eq. 21 — eq. 29 without the networks and the robust term.
+
+Inner loop, per motor: a PI current loop with back-EMF feedforward and anti-windup at the
+supply,
+
+    U = R̂ I_d + k̂_v q̇ + K_p e₁ + K_i ∫e₁,     e₁ = I_d − I,
+
+with ``K_p = L̂ ω_c`` and ``K_i = R̂ ω_c``: the PI zero cancels the motor's pole R/L, and the
+current follows I_d as a first-order lag of bandwidth ω_c. The integral stops growing while the
+command is past the supply in the direction the error pushes it (conditional integration).
+The gains come from bandwidths: ω_c here; ``rled-redundant tune`` chooses ω_c at the step's
+budget and K₁ from the arm's inertia so that the outer loop is ``tune.CASCADE_RATIO`` (4) times
+slower.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from ..schema import POSITIVE, Part, param, resolve
+from .base import ControllerKind
+from .task_space import TaskSpaceGains, task_space
+
+__all__ = ["CascadeGains", "CascadeState", "CascadeSignals", "cascade", "CASCADE"]
+
+
+class CascadeState(NamedTuple):
+    integral: Part(("n",), "A·s", "∫e₁ dt, the PI loops' integrators")
+
+
+class CascadeSignals(NamedTuple):
+    e_N: Part(("n",), "rad/s", "e_N, the subtask error (eq. 12)")
+    r: Part(("n",), "rad/s", "r, the filtered error (eq. 15)")
+    I_d: Part(("n",), "A", "I_d = τ_d / K̂_m, the desired current")
+    e1: Part(("n",), "A", "e₁ = I_d − I")
+    tau_d: Part(("n",), "N·m", "τ_d, the computed torque")
+    windup: Part(("n",), "-", "1 where the integrator is held (the command past the supply)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CascadeGains(TaskSpaceGains):
+    """The outer loop's gains (K₁, α of :class:`TaskSpaceGains`; its network and adaptation are
+    not used) and the current loops' bandwidth."""
+
+    current_bandwidth: float = param(1000.0, unit="rad/s", check=POSITIVE,
+                                     doc="ω_c: the current loops' closed-loop bandwidth (K_p = L̂ω_c, K_i = R̂ω_c)")
+    supply: float | None = param(None, unit="V", optional=True, check=POSITIVE,
+                                 doc="the supply the anti-windup knows (none: the motors' voltage limit, else none)")
+
+
+class CascadeParams(NamedTuple):
+    gains: Any
+    motors: Any
+    Kp: np.ndarray
+    Ki: np.ndarray
+    supply: np.ndarray
+
+
+def cascade(t, y, known, task, sub, x, p):
+    """Computed torque in task space (eq. 29 without networks and robust term), then per-motor PI
+    current loops with back-EMF feedforward and anti-windup."""
+    g, km = p.gains, p.motors
+    ts = task_space(task, known, sub, y.v, g.alpha)
+    tau_d = ts.X + g.K1 * ts.r + task.J.T @ task.e                 # computed torque (eqs. 21, 29)
+    I_d = tau_d / km.torque_constant
+    e1 = I_d - y.I
+    U = km.resistance * I_d + km.back_emf_constant * y.v + p.Kp * e1 + p.Ki * x.integral
+    past = (np.abs(U) > p.supply) & (U * e1 > 0.0)                 # anti-windup: hold the integrator
+    rate = CascadeState(integral=np.where(past, 0.0, e1))
+    signals = CascadeSignals(e_N=ts.e_N, r=ts.r, I_d=I_d, e1=e1, tau_d=tau_d, windup=1.0 * past)
+    return U, rate, signals
+
+
+def _values(gains: CascadeGains, context) -> CascadeParams:
+    if context.known_motors is None:
+        raise ParameterError("controller.kind = 'cascade' drives the motors: the plant needs motors.")
+    km = context.known_motors
+    n = context.dims["n"]
+    supply = gains.supply
+    if supply is None:
+        supply = context.supply if getattr(context, "supply", None) is not None else math.inf
+    return CascadeParams(gains=resolve(gains, context.dims, "controller"), motors=km,
+                         Kp=km.inductance * gains.current_bandwidth, Ki=km.resistance * gains.current_bandwidth,
+                         supply=np.broadcast_to(np.asarray(supply, dtype=float), (n,)).copy())
+
+
+def _dims(gains, context) -> dict:
+    n, m = context.dims["n"], context.dims["m"]
+    return {"N": gains.network.nodes, "y": 4 * m + 4 * n}
+
+
+def _initial(gains, p, dims) -> CascadeState:
+    return CascadeState(integral=np.zeros(dims["n"]))
+
+
+CASCADE = ControllerKind(
+    name="cascade", law=cascade, gains=CascadeGains, state=CascadeState, signals=CascadeSignals, output="voltage",
+    values=_values, dims=_dims, initial=_initial,
+    doc="computed torque in task space with per-motor PI current loops (back-EMF feedforward, anti-windup)")

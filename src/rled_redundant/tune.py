@@ -1,0 +1,450 @@
+"""Gains and step for an arm the toolkit has never seen (``rled-redundant tune``).
+
+The closed loop's fastest modes decide whether a run at a step dt means anything: RK4 is
+stable for a mode λ only while |λ dt| < 2.785, and accurate well below that. :func:`tune`
+looks at the arm along its reference — inverse kinematics at samples of z_d(t), and the known
+model's inertia there, the controller's own view of the arm — and chooses:
+
+- **K₁** per joint so that the outer loop's fastest mode, max over the path of
+  λ_max(M̂⁻¹K₁) (with a margin for the true arm being lighter than the known model), is
+  ω_o = a share of RK4's limit at dt, the scenario's own K₁ kept where it is slower;
+- **α** (the task-space error's rate) a twentieth of the outer loop's mode;
+- **the command filter** τ_f so that its mode 1/τ_f stays as far inside the limit, and **K_d1**
+  so that the current loop's mode (R̂ + K_d1)/L̂ is at least the outer loop's (the inner loop
+  no slower than the outer) while fitting the step;
+- **the motors**, when they are sized from the URDF, with a peak current and a supply that
+  cover the torque the reference needs (inverse dynamics along the path, twice over);
+- **dt**: the scenario's, smaller only when its motors' electrical time constant needs it.
+
+It writes a scenario file that ``extends`` the input with these values, each with its reason
+in a comment, and checks the result with a short run and its verdict (with the step check).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import ParameterError, RledError
+from .verdict import RK4_LIMIT
+
+__all__ = ["Choice", "Tuning", "tune", "write"]
+
+#: The share of RK4's stability limit the fastest mode may take: |λ dt| = 0.56, where RK4's
+#: local error is a few 1e-4 of the state (the verdict's warning level, 1e-3, with margin).
+SHARE = 0.2
+#: How much lighter than the known model the true arm may be (its modes faster by this).
+MODEL_MARGIN = 1.25
+#: The share of each loop's mode budget left to the robust terms' gain inside their boundary layer.
+ROBUST_SHARE = 0.25
+#: A cascade's current loops this many times faster than its outer loop.
+CASCADE_RATIO = 4.0
+
+
+@dataclass(frozen=True)
+class Choice:
+    key: str      # the scenario key, dotted
+    value: object
+    reason: str
+
+
+@dataclass
+class Tuning:
+    scenario: object                 # the tuned Scenario
+    choices: list[Choice] = field(default_factory=list)
+    path_samples: int = 0
+
+    def lines(self) -> list[str]:
+        return [f"{c.key} = {_toml(c.value)}  # {c.reason}" for c in self.choices]
+
+
+def _toml(value) -> str:
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, str):
+        return f'"{value}"'
+    return str(value)
+
+
+def _path(setup, samples: int = 60) -> np.ndarray:
+    """Configurations along the reference (inverse kinematics from the start, step by step)."""
+    scenario = setup.scenario
+    ref = setup.system.reference
+    model = setup.true_model
+    horizon = min(scenario.simulation.horizon, 10.0)
+    q = np.array(setup.system.plant.initial.q, dtype=float)
+    pose = model.task.value == "pose"
+    out = [q.copy()]
+    for t in np.linspace(0.0, horizon, samples)[1:]:
+        zd = ref.law(t, ref.values).z_d
+        try:
+            rotation = None
+            if pose:
+                from .reference import exp_turning
+
+                rotation = exp_turning(t, ref.values.orientation)
+            q = model.inverse_kinematics(zd[:3] if pose else zd, q, rotation=rotation)
+        except ParameterError as exc:
+            raise RledError(f"tune: the reference leaves the arm's reach at t = {t:.2f} s ({exc}); move "
+                            "reference.center or shrink its radius/amplitude.") from None
+        out.append(q.copy())
+    return np.array(out)
+
+
+def _outer_mode(known, path: np.ndarray, K1: np.ndarray) -> float:
+    return max(float(np.max(np.real(np.linalg.eigvals(np.linalg.solve(known.mass_matrix(q), np.diag(K1))))))
+               for q in path)
+
+
+def tune(scenario, *, share: float = SHARE, dt: float | None = None, force: bool = False) -> Tuning:
+    """The tuned scenario and the reason of each choice (see the module docstring); ``dt``
+    another step than the scenario's, ``force`` choose K₁ even where the scenario's fits."""
+    from .scenario import build
+
+    setup = build(scenario)
+    choices: list[Choice] = []
+    known, model = setup.known_model, setup.true_model
+    sim = scenario.simulation
+    given_dt = dt
+    dt = sim.dt if dt is None else dt
+    gains = setup.system.controller.values.gains
+    path = _path(setup)
+
+    # the plant's own fast modes must fit the step whatever the gains: the motors' electrical
+    # R/L, and friction's damping on the lightest joint, λ_max(M⁻¹) ∂F/∂q̇ along the path
+    motors = setup.system.plant.values.motors
+    passive = []
+    if motors.inductance.size:
+        passive.append((float(np.max(motors.resistance / motors.inductance)),
+                        "the motors' fastest current mode R/L"))
+    damping, where = _friction_mode(model, setup.system.plant.values.friction, path,
+                                    _path_step(setup, path))
+    passive.append((damping, f"friction's damping on the arm, λ_max(M⁻¹ ∂F/∂q̇) {where}"))
+    fastest, what = max(passive)
+    if fastest * dt > share * RK4_LIMIT:
+        needed = share * RK4_LIMIT / fastest
+        new_dt = _round_down(needed)
+        choices.append(Choice("simulation.dt", new_dt,
+                              f"{what} = {fastest:.3g} 1/s needs dt ≤ {needed:.2g} s for RK4 (was {dt:g})"))
+        dt = new_dt
+    if given_dt is not None and given_dt != sim.dt and not any(c.key == "simulation.dt" for c in choices):
+        choices.append(Choice("simulation.dt", float(dt), "a shorter step for a faster loop (see the check below)"))
+    omega_max = share * RK4_LIMIT / dt  # the fastest mode the step resolves
+
+    # the loops' budgets: K₁ (and K_d1) take (1 − ROBUST_SHARE) of the fastest mode the step
+    # resolves, the robust terms' high gain inside their boundary layer the rest (below)
+    omega_gain = (1.0 - ROBUST_SHARE) * omega_max
+    # a cascade (controller.kind = "cascade"): its PI current loops at the budget, the outer loop
+    # CASCADE_RATIO times slower (the textbook separation of a cascade's loops)
+    cascade = hasattr(gains, "current_bandwidth")
+    outer_budget = omega_gain / CASCADE_RATIO if cascade else omega_gain
+
+    # the outer loop: K₁ so that max λ(M̂⁻¹K₁) along the path, with the true arm lighter, is
+    # omega_gain: each joint's gain in proportion to the inertia it drives when the others are
+    # free, 1/(M̂⁻¹)_ii (least along the path): M̂⁻¹K₁ then has a unit diagonal over that inertia,
+    # and its eigenvalues stay within a few of the gain's ratio however the joints couple (with
+    # M̂_ii instead, the light wrist's coupling would hold every gain down)
+    K1 = np.asarray(gains.K1, dtype=float)
+    mode = _outer_mode(known, path, K1) * MODEL_MARGIN
+    if mode > outer_budget or force:
+        inertia = np.min([1.0 / np.diag(np.linalg.inv(known.mass_matrix(q))) for q in path], axis=0)
+        K1 = inertia * outer_budget / (_outer_mode(known, path, inertia) * MODEL_MARGIN)
+        choices.append(Choice("controller.K1", [float(f"{k:.4g}") for k in K1],
+                              f"each joint's gain ∝ the inertia it drives, 1/(M̂⁻¹)_ii down to "
+                              f"{', '.join(f'{m:.3g}' for m in inertia)} kg·m² along the path, the fastest mode "
+                              f"max λ(M̂⁻¹K₁) × {MODEL_MARGIN} (a lighter true arm) at {outer_budget:.3g} rad/s: "
+                              + (f"1/{CASCADE_RATIO:g} of the current loops' " if cascade else "")
+                              + f"{1 - ROBUST_SHARE:.0%} of {share:.0%} of RK4's limit at dt = {dt:g} s (the "
+                              f"scenario's gave {mode:.3g} rad/s)"))
+        mode = outer_budget
+    omega_o = mode / MODEL_MARGIN
+
+    # α: the task error's own rate (ė = −αe + J r), a twentieth of the velocity loop it rides on
+    alpha = np.asarray(gains.alpha, dtype=float)
+    wanted_alpha = np.full(alpha.shape, omega_o / 20.0)
+    if not np.allclose(alpha, wanted_alpha, rtol=0.05):
+        alpha = wanted_alpha
+        choices.append(Choice("controller.alpha", [float(f"{a:.4g}") for a in alpha],
+                              f"a twentieth of the outer loop's mode {omega_o:.3g} rad/s: the task error converges at "
+                              f"{alpha[0]:.3g} 1/s, slower than the velocity loop it rides on"))
+
+    # the current loop and the command filter (the proposed controller)
+    motors_known = setup.system.controller.values.motors if motors.inductance.size else None
+    if hasattr(gains, "Kd1") and motors_known is not None:
+        feedforward = getattr(gains, "feedforward", "none") == "filter"
+        if feedforward:
+            tau_f = float(gains.filter_time_constant)
+            if dt / tau_f > share * RK4_LIMIT:
+                tau_f = dt / (share * RK4_LIMIT)
+                choices.append(Choice("controller.filter_time_constant", float(f"{tau_f:.3g}"),
+                                      f"its mode 1/τ_f within {share:.0%} of RK4's limit at dt = {dt:g} s"))
+        # L İ = U − R I − k_v q̇: with U = K_d1 e₁ + …, the mode (R + K_d1)/L; the feedforward's
+        # R̂ I cancels R, leaving K_d1/L (what R̂ misses, within the margin)
+        own = 0.0 if feedforward else known_motors_resistance(motors_known)
+        Kd1 = np.asarray(gains.Kd1, dtype=float)
+        inner = (own + Kd1) * MODEL_MARGIN / motors_known.inductance
+        wanted = min(omega_o, omega_gain / MODEL_MARGIN)
+        if np.any(inner > omega_gain) or np.any(inner < 0.5 * wanted):
+            Kd1 = np.clip(wanted * motors_known.inductance - own, 0.1, None)
+            choices.append(Choice("controller.Kd1", [float(f"{k:.4g}") for k in Kd1],
+                                  f"the current loop's mode {'K_d1/L̂' if feedforward else '(R̂ + K_d1)/L̂'} at the outer "
+                                  f"loop's {wanted:.3g} rad/s (was {float(np.min(inner)) / MODEL_MARGIN:.3g}–"
+                                  f"{float(np.max(inner)) / MODEL_MARGIN:.3g}), within the step"))
+
+    if cascade and motors_known is not None:
+        omega_c = omega_gain / MODEL_MARGIN
+        if not math.isclose(float(gains.current_bandwidth), omega_c, rel_tol=0.05) or \
+                float(gains.current_bandwidth) * MODEL_MARGIN > omega_gain:
+            choices.append(Choice("controller.current_bandwidth", float(f"{omega_c:.4g}"),
+                                  f"the PI current loops' bandwidth ω_c (K_p = L̂ω_c, K_i = R̂ω_c) at the step's budget "
+                                  f"{omega_gain:.3g} rad/s over the model margin {MODEL_MARGIN}; the outer loop "
+                                  f"{CASCADE_RATIO:g} times slower"))
+
+    # the robust terms ρ̂² s / (ρ̂‖s‖ + δ): a gain ρ̂²/δ inside their boundary layer ‖s‖ < δ/ρ̂, which
+    # must fit the step like K₁; ρ̂ capped where it stops being useful (the torque the motors make,
+    # the supply's voltage), δ's floor then wide enough for the cap
+    choices += _robust_choices(setup, gains, path, ROBUST_SHARE * omega_max, dt)
+
+    # the motors, when sized from the URDF: what the reference needs, twice over
+    if scenario.motors.size_from_urdf and motors.inductance.size:
+        need = _torque_along(known, path, dt=_path_step(setup, path))
+        current = need / motors.torque_constant
+        peak = float(max(scenario.motors.peak_current, 2.0 * np.max(current)))
+        if peak > scenario.motors.peak_current:
+            choices.append(Choice("motors.peak_current", float(f"{peak:.3g}"),
+                                  f"the reference needs up to {np.max(current):.3g} A (|τ| = {np.max(need):.3g} N·m by "
+                                  "inverse dynamics along the path); twice that"))
+
+    tuned = scenario.replace(**{c.key: c.value for c in choices}) if choices else scenario
+    return Tuning(scenario=tuned, choices=choices, path_samples=len(path))
+
+
+def _round_down(value: float) -> float:
+    """The largest 1, 2 or 5 × 10ᵏ at most ``value``: a step a person reads at a glance."""
+    decade = 10.0 ** math.floor(math.log10(value))
+    return float(f"{max(m for m in (1.0, 2.0, 5.0) if m * decade <= value * (1 + 1e-9)) * decade:.3g}")
+
+
+def _path_step(setup, path: np.ndarray) -> float:
+    return min(setup.scenario.simulation.horizon, 10.0) / (len(path) - 1)
+
+
+def _friction_mode(model, friction, path: np.ndarray, step: float) -> tuple[float, str]:
+    """The fastest mode friction gives the arm along the path: λ_max(M(q)⁻¹) times the largest
+    eigenvalue of ∂F/∂q̇ — for the aligned law F = f(s) q̇, s = ‖q̇‖, that is f(s) = (b1 + b2 s)/√(s² + v_s²)
+    (the force turning with the motion); per joint, (b1/√n)/v_s sech²(q̇_j/v_s) + b2."""
+    speeds = np.gradient(path, step, axis=0)
+    worst, at = 0.0, 0
+    for k, (q, v) in enumerate(zip(path, speeds)):
+        if friction.kind == "aligned":
+            s = float(np.linalg.norm(v))
+            slope = (friction.coulomb + friction.viscous * s) / math.sqrt(s * s + friction.smoothing ** 2)
+        else:
+            slope = float(np.max((friction.coulomb / math.sqrt(v.size)) / friction.smoothing
+                                 / np.cosh(v / friction.smoothing) ** 2 + friction.viscous))
+        mode = slope * float(np.max(np.linalg.eigvalsh(np.linalg.inv(model.mass_matrix(q)))))
+        if mode > worst:
+            worst, at = mode, k
+    return worst, f"(b1 = {friction.coulomb:g} N·m, b2 = {friction.viscous:g} N·m·s/rad; at the path's sample {at})"
+
+
+def known_motors_resistance(motors) -> np.ndarray:
+    return np.asarray(motors.resistance, dtype=float)
+
+
+def _robust_choices(setup, gains, path: np.ndarray, omega: float, dt: float) -> list[Choice]:
+    """``modifications.bound_max`` and the δ floors (and δ(0)s) so that each robust term's gain
+    at the cap, ρ_max²/δ_min, adds at most ``omega`` to its loop's mode: λ_max(M̂⁻¹) ρ²/δ for
+    step 1 (on r), ρ₁²/(δ₁ L̂) for step 2 (on e₁); nothing when they fit already."""
+    if not hasattr(gains, "modifications") or hasattr(gains, "current_bandwidth"):
+        return []  # no robust term (a cascade's outer loop is computed torque alone)
+    known = setup.known_model
+    mods = gains.modifications
+    plant = setup.system.plant.values
+    speed = 2.0 * float(np.max(np.linalg.norm(np.gradient(path, _path_step(setup, path), axis=0), axis=1)))
+    inv_mass = max(float(np.max(np.linalg.eigvalsh(np.linalg.inv(known.mass_matrix(q))))) for q in path)
+    caps, why = [], []
+    motors = getattr(plant, "motors", None)
+    has_motors = motors is not None and motors.inductance.size
+    if has_motors:
+        torque = float(np.min(motors.torque_constant * motors.current_limit))
+        if not math.isfinite(torque):  # no current limit: the URDF's effort limits, where it has them
+            efforts = np.asarray(setup.true_model.effort_limits, dtype=float)
+            torque = float(np.min(efforts)) if efforts.size and np.all(efforts > 0) else math.inf
+        if math.isfinite(torque):
+            caps.append(torque / (3.0 + speed))
+            why.append(f"ρ̂ = φ̂ᵀ[1, ‖q̇‖, 1, 1] ≤ the {torque:.3g} N·m the motors make")
+        supply = float(np.min(motors.voltage_limit))
+        if hasattr(gains, "Kd1") and math.isfinite(supply):
+            caps.append(supply / (1.0 + speed))
+            why.append(f"ρ̂₁ = ψ̂ᵀ[1, ‖q̇‖] ≤ the {supply:.3g} V supply")
+    given = math.nan if mods.bound_max is None else float(mods.bound_max)
+    cap = min(caps) if caps else given
+    if not math.isfinite(cap):
+        return []  # nothing to cap ρ̂ by: the verdict watches the bounds' growth
+    if math.isfinite(given):
+        cap = min(cap, given)
+    out = []
+    delta_floor = (cap * (3.0 + speed)) ** 2 * inv_mass * MODEL_MARGIN / omega
+    keys = [("delta_floor", "delta0", delta_floor, "step 1's (eq. 29)", f"λ_max(M̂⁻¹) = {inv_mass:.3g} 1/(kg·m²)")]
+    if hasattr(gains, "Kd1") and has_motors:
+        L = float(np.min(setup.system.controller.values.motors.inductance))
+        delta1_floor = (cap * (1.0 + speed)) ** 2 * MODEL_MARGIN / (omega * L)
+        keys.append(("delta1_floor", "delta1_0", delta1_floor, "step 2's (eq. 33)", f"L̂ = {L:.3g} H"))
+    fits = all(getattr(mods, floor) >= value * 0.999 and getattr(gains, start) >= value * 0.999
+               for floor, start, value, _, _ in keys) and math.isfinite(given) and given <= cap * 1.001
+    if fits:
+        return []
+    if not (math.isfinite(given) and given <= cap * 1.001):
+        out.append(Choice("controller.modifications.bound_max", float(f"{cap:.4g}"),
+                          f"the adaptive bounds stop where they stop helping: {'; '.join(why)}, at ‖q̇‖ up to "
+                          f"{speed:.3g} rad/s (twice the path's)"))
+    for floor, start, value, which, figure in keys:
+        value = float(f"{value:.4g}")
+        reason = (f"{which} robust term's gain inside its boundary layer, ρ_max²/δ, adds at most {omega:.3g} rad/s "
+                  f"({ROBUST_SHARE:.0%} of the budget) to its loop at dt = {dt:g} s ({figure})")
+        if getattr(mods, floor) < value * 0.999:
+            out.append(Choice(f"controller.modifications.{floor}", value, reason))
+        if getattr(gains, start) < value * 0.999:
+            out.append(Choice(f"controller.{start}", value, f"δ(0) at its floor: {reason}"))
+    return out
+
+
+def _torque_along(model, path: np.ndarray, dt: float) -> np.ndarray:
+    """max over the path of |τ| = |M q̈ + C q̇ + G| per joint, q̇ and q̈ by differences of the path."""
+    v = np.gradient(path, dt, axis=0)
+    a = np.gradient(v, dt, axis=0)
+    taus = [model.mass_matrix(q) @ ak + model.coriolis_matrix(q, vk) @ vk + model.gravity_torque(q)
+            for q, vk, ak in zip(path, v, a)]
+    return np.max(np.abs(np.array(taus)), axis=0)
+
+
+def write(tuning: Tuning, base: str, path: str | Path) -> Path:
+    """The tuned scenario as a file that ``extends`` ``base`` (a shipped name or a path), each
+    choice with its reason."""
+    path = Path(path)
+    tables: dict[str, list[str]] = {}
+    for c in tuning.choices:
+        section, _, key = c.key.partition(".")
+        tables.setdefault(section, []).append(f"{key} = {_toml(c.value)}  # {c.reason}")
+    lines = [f"# Tuned by rled-redundant tune from {base}: each value says why.", f'extends = "{base}"',
+             f'name = "{tuning.scenario.name}-tuned"', ""]
+    for section, entries in tables.items():
+        lines += [f"[{section}]", *entries, ""]
+    path.write_text("\n".join(lines))
+    return path
+
+
+@dataclass
+class Checked:
+    """A tuning and the short run that checked it."""
+
+    tuning: Tuning
+    results: object
+    l2_after_1s: list[float]
+    verdict: dict
+
+
+def tune_and_check(scenario, *, target: float = 5e-3, horizon: float = 2.0, halvings: int = 3,
+                   engine: str = "auto", log=None) -> Checked:
+    """:func:`tune` at the scenario's step, then at half of it, … (``halvings`` times), each
+    checked by a ``horizon`` run with its verdict and the step check, until one is valid with
+    L²[e] after the first second at most ``target`` [m] in every coordinate; the first that is,
+    else the best (the smallest error among the valid, else among all)."""
+    from .metrics import l2_per_coordinate
+    from .scenario import run
+
+    say = log or (lambda line: None)
+    best = None
+    dt = None
+    for attempt in range(halvings + 1):
+        tuning = tune(scenario, dt=dt)
+        dt = tuning.scenario.simulation.dt
+        check = tuning.scenario.replace(**{"simulation.horizon": min(horizon, scenario.simulation.horizon)})
+        results = run(check, engine=engine, check_step=True)
+        l2 = l2_per_coordinate(results, 1.0) if results.final_time > 1.0 else l2_per_coordinate(results)
+        checked = Checked(tuning, results, l2, results.verdict)
+        say(f"dt = {dt:g} s: {results.verdict['level']}, L²[e] after 1 s "
+            f"{', '.join(f'{1e3 * x:.2f}' for x in l2)} mm")
+        for reason in results.verdict["reasons"]:
+            say(f"    {reason['severity']}: {reason['message']}")
+        good = results.verdict["level"] == "valid" and max(l2) <= target
+        if good:
+            return checked
+        rank = (results.verdict["level"] != "valid", max(l2) if np.all(np.isfinite(l2)) else np.inf)
+        if best is None or rank < best[0]:
+            best = (rank, checked)
+        dt = _round_down(dt / 2)
+    return best[1]
+
+
+# ---- the command: rled-redundant tune SCENARIO --out FILE
+
+
+def _base_for(scenario_arg: str, source: Path | None, out: Path) -> str:
+    """What the written file ``extends``: a shipped name as it is, a file by its path relative
+    to the written file's folder."""
+    import os
+
+    if source is None or not Path(scenario_arg).suffix:
+        return scenario_arg
+    return Path(os.path.relpath(Path(source).resolve(), out.resolve().parent)).as_posix()
+
+
+def add_tune_arguments(p) -> None:
+    p.add_argument("scenario", help="scenario file or shipped name to tune")
+    p.add_argument("--out", default=None, help="the scenario file to write (default: <scenario name>-tuned.toml in "
+                                               "the current folder); it extends the input")
+    p.add_argument("--force", action="store_true", help="replace --out if it exists")
+    p.add_argument("--target", type=float, default=5.0,
+                   help="the L²[e] after the first second to reach in every task coordinate [mm] (default: %(default)s)")
+    p.add_argument("--horizon", type=float, default=2.0,
+                   help="the check run's final time [s] (default: %(default)s)")
+    p.add_argument("--halvings", type=int, default=3,
+                   help="how many times the step may be halved until the check passes (default: %(default)s)")
+    p.add_argument("--no-check", action="store_true", help="choose and write, without the check runs")
+    p.add_argument("--engine", default="auto", choices=("auto", "interpreted", "compiled"),
+                   help="the check runs' engine: auto the compiled path when its form is ready, else "
+                        "interpreted; interpreted plain Python and NumPy; compiled the compiled form, which must "
+                        "be ready ('rled-redundant compile') (default: %(default)s)")
+
+
+def tune_command(args) -> int:
+    """``rled-redundant tune``: the choices with their reasons, the check runs, the file."""
+    from .exceptions import RledError
+    from .scenario import load_scenario
+
+    if args.target <= 0 or args.horizon <= 0 or args.halvings < 0:
+        raise RledError("--target and --horizon must be positive and --halvings 0 or more.")
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out or f"{scenario.name}-tuned.toml")
+    if out.is_dir():
+        raise RledError(f"--out {out} is a folder; give the scenario file to write, e.g. {out / 'tuned.toml'}.")
+    if out.exists() and not args.force:
+        raise RledError(f"{out} exists; pass --force to replace it, or --out another file.")
+    if not out.parent.is_dir():
+        raise RledError(f"--out {out}: the folder {out.parent} does not exist; make it, or give another path.")
+    say = lambda line: print(line, flush=True)  # noqa: E731
+    if args.no_check:
+        tuning, verdict, good = tune(scenario), None, True
+    else:
+        say(f"tune {scenario.name}: choosing, then checking each choice by a {args.horizon:g} s run "
+            "(with the step check)")
+        checked = tune_and_check(scenario, target=args.target * 1e-3, horizon=args.horizon, halvings=args.halvings,
+                                 engine=args.engine, log=lambda line: say("  " + line))
+        tuning, verdict = checked.tuning, checked.verdict
+        good = verdict["level"] == "valid" and max(checked.l2_after_1s) <= args.target * 1e-3
+    say("choices:" if tuning.choices else "choices: none (the scenario's gains and step fit)")
+    for line in tuning.lines():
+        say("  " + line)
+    written = write(tuning, _base_for(args.scenario, scenario.source, out), out)
+    if verdict is not None:
+        say(f"verdict of the check: {verdict['level']}" + ("" if good else
+            f" — not valid with L²[e] ≤ {args.target:g} mm after 1 s at any step tried; the file holds the best"))
+    say(f"wrote {written}; run it with: rled-redundant run {written}")
+    return 0 if good else 1

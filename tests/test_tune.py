@@ -1,0 +1,140 @@
+"""Gains and step for a new arm: the choices fit the step, the written scenario is the tuned one,
+and the tuned arm tracks within the issue's target (slow)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rled_redundant.scenario import build, load_scenario
+from rled_redundant.plant import friction
+from rled_redundant.tune import (ROBUST_SHARE, SHARE, _friction_mode, _path, _path_step, _outer_mode, tune,
+                                  tune_and_check, write)
+from rled_redundant.urdf import PlanarArmSpec, write_planar_arm
+from rled_redundant.verdict import RK4_LIMIT, fit
+
+
+@pytest.fixture(scope="module")
+def planar5(tmp_path_factory):
+    where = tmp_path_factory.mktemp("planar5")
+    write_planar_arm(PlanarArmSpec(lengths=(0.4, 0.35, 0.3, 0.25, 0.2), masses=(3.0, 2.5, 2.0, 1.5, 1.0),
+                                   payload_mass=0.5, name="planar_5r"), where / "planar_5r.urdf")
+    (where / "planar5.toml").write_text('''extends = "paper"
+name = "planar_5r"
+[robot]
+urdf = "planar_5r.urdf"
+[reference]
+center = [0.9, 0.5]
+[initial]
+q_guess = [0.3, 0.5, 0.4, 0.3, 0.2]
+[plant]
+torque_disturbance = { frequencies = [1.0], sine = [[1.0], [0.5], [0.2], [0.1], [0.1]], cosine = [[0.0], [0.0], [0.0], [0.0], [0.0]] }
+voltage_disturbance = { frequencies = [1.0], sine = [[0.5], [0.5], [0.5], [0.5], [0.5]], cosine = [[0.0], [0.0], [0.0], [0.0], [0.0]] }
+''')
+    return load_scenario(where / "planar5.toml")
+
+
+def test_tuned_gains_put_the_fastest_mode_inside_the_step(planar5):
+    assert fit(build(planar5))  # K₁ = 100 on this arm: far beyond RK4's limit at 1 ms
+    tuning = tune(planar5)
+    setup = build(tuning.scenario)
+    assert fit(setup) == []
+    K1 = np.asarray(setup.system.controller.values.gains.K1)
+    mode = _outer_mode(setup.known_model, _path(setup), K1)
+    # K₁ takes its share of the budget (the robust terms the rest); the gains keep four figures
+    budget = (1 - ROBUST_SHARE) * SHARE * RK4_LIMIT / setup.scenario.simulation.dt
+    assert mode * 1.25 == pytest.approx(budget, rel=1e-3)
+    assert np.all(np.diff(K1) < 0)  # the heavy base joints get the large gains
+    keys = {c.key for c in tuning.choices}
+    assert {"controller.K1", "controller.alpha", "controller.Kd1"} <= keys
+    assert all(c.reason for c in tuning.choices)
+
+
+def test_the_step_fits_friction_on_the_lightest_joint(planar5):
+    """dt from friction's damping: the tune's mode against ∂F/∂q̇ by central differences."""
+    setup = build(planar5)
+    path = _path(setup)
+    p = setup.system.plant.values.friction
+    mode, _ = _friction_mode(setup.true_model, p, path, _path_step(setup, path))
+    speeds = np.gradient(path, _path_step(setup, path), axis=0)
+    worst = 0.0
+    for q, v in zip(path, speeds):
+        h = 1e-6
+        jac = np.column_stack([(friction(v + h * e, p) - friction(v - h * e, p)) / (2 * h) for e in np.eye(v.size)])
+        m_inv = np.linalg.inv(setup.true_model.mass_matrix(q))
+        worst = max(worst, float(np.max(np.linalg.eigvalsh(0.5 * (jac + jac.T)))) *
+                    float(np.max(np.linalg.eigvalsh(m_inv))))
+    assert mode == pytest.approx(worst, rel=1e-4)
+    dt = tune(planar5).scenario.simulation.dt
+    assert mode * dt <= SHARE * RK4_LIMIT < mode * 2.5 * dt  # within the budget, and not far inside it
+
+
+def test_the_robust_terms_gain_fits_the_rest_of_the_budget(planar5):
+    tuned = tune(planar5).scenario
+    setup = build(tuned)
+    g = setup.system.controller.values.gains
+    mods = g.modifications
+    path = _path(setup)
+    speed = 2.0 * np.max(np.linalg.norm(np.gradient(path, _path_step(setup, path), axis=0), axis=1))
+    rho_max = mods.bound_max * (3.0 + speed)          # ρ̂ = φ̂ᵀ[1, ‖q̇‖, 1, 1], every entry at its cap
+    inv_mass = max(np.max(np.linalg.eigvalsh(np.linalg.inv(setup.known_model.mass_matrix(q)))) for q in path)
+    omega = ROBUST_SHARE * SHARE * RK4_LIMIT / tuned.simulation.dt
+    assert rho_max ** 2 / mods.delta_floor * inv_mass * 1.25 == pytest.approx(omega, rel=1e-3)
+    assert g.delta0 >= mods.delta_floor * 0.999       # δ starts at its floor, not below it
+    # the cap: the torque the joints make (no current limit on the paper's drives: the URDF's efforts)
+    assert not np.isfinite(setup.system.plant.values.motors.current_limit).any()
+    assert rho_max == pytest.approx(np.min(setup.true_model.effort_limits), rel=1e-3)
+
+
+def test_a_scenario_whose_gains_fit_keeps_its_gains(planar5):
+    fitting = planar5.replace(**{"controller.K1": [2.0, 0.5, 0.2, 0.1, 0.03]})
+    assert "controller.K1" not in {c.key for c in tune(fitting).choices}
+
+
+def test_the_written_scenario_extends_the_input_and_is_the_tuned_one(planar5, tmp_path):
+    tuning = tune(planar5)
+    out = tmp_path / "sub" / "tuned.toml"
+    out.parent.mkdir()
+    base = "../" + planar5.source.name
+    (tmp_path / planar5.source.name).write_text(planar5.source.read_text())
+    (tmp_path / "planar_5r.urdf").write_text((planar5.source.parent / "planar_5r.urdf").read_text())
+    write(tuning, base, out)
+    text = out.read_text()
+    assert f'extends = "{base}"' in text and "controller" in text and "#" in text
+    again = load_scenario(out)
+    np.testing.assert_allclose(again.controller.gains.K1, tuning.scenario.controller.gains.K1, rtol=1e-3)
+
+
+@pytest.mark.slow
+def test_the_tuned_five_link_arm_tracks_within_five_millimetres(planar5):
+    checked = tune_and_check(planar5, horizon=2.0, target=5e-3)
+    assert checked.verdict["level"] == "valid", checked.verdict
+    assert max(checked.l2_after_1s) <= 5e-3
+
+
+def _tune_args(*argv):
+    import argparse
+
+    from rled_redundant.tune import add_tune_arguments
+
+    p = argparse.ArgumentParser()
+    add_tune_arguments(p)
+    return p.parse_args(list(argv))
+
+
+def test_the_tune_command_prints_each_choice_and_writes_a_file_that_extends_the_input(planar5, tmp_path, capsys):
+    from rled_redundant.exceptions import RledError
+    from rled_redundant.tune import tune_command
+
+    out = tmp_path / "tuned.toml"
+    assert tune_command(_tune_args(str(planar5.source), "--no-check", "--out", str(out))) == 0
+    printed = capsys.readouterr().out
+    assert "controller.K1 = [" in printed and "simulation.dt = " in printed and f"wrote {out}" in printed
+    text = out.read_text()
+    assert "extends = \"" in text and planar5.source.name in text
+    tuned = load_scenario(out)  # the relative extends resolves from the written file's folder
+    assert tuned.simulation.dt == tune(planar5).scenario.simulation.dt
+    with pytest.raises(RledError, match="exists; pass --force"):
+        tune_command(_tune_args(str(planar5.source), "--no-check", "--out", str(out)))
+    with pytest.raises(RledError, match="is a folder"):
+        tune_command(_tune_args(str(planar5.source), "--no-check", "--out", str(tmp_path)))
