@@ -5,6 +5,7 @@ installed, and the live server."""
 from __future__ import annotations
 
 import base64
+import os
 import re
 import shutil
 import subprocess
@@ -183,9 +184,20 @@ def link_masks(image: np.ndarray) -> dict[str, np.ndarray]:
     return {name: strong & (np.abs((hue - h + 180.0) % 360.0 - 180.0) < 15.0) for name, h in LINK_HUES.items()}
 
 
-@pytest.mark.skipif(chromium() is None, reason="chromium is not installed (.ci/run installs Debian's chromium)")
+def browser_required() -> bool:
+    """Whether a missing chromium fails the browser test instead of skipping it: in CI (``CI``
+    set, as .ci/run does) or when asked (``RLED_REDUNDANT_REQUIRE_BROWSER=1``)."""
+    return bool(os.environ.get("CI")) or os.environ.get("RLED_REDUNDANT_REQUIRE_BROWSER") == "1"
+
+
 def test_exported_html_draws_the_moving_robot_in_a_browser(exported, tmp_path):
     browser = chromium()
+    if browser is None:
+        message = ("chromium is not installed: the exported HTML is not checked in a browser "
+                   "(.ci/run installs Debian's chromium; apt-get install chromium)")
+        if browser_required():
+            pytest.fail(message + "; CI or RLED_REDUNDANT_REQUIRE_BROWSER=1 requires it", pytrace=False)
+        pytest.skip(message)
     shots = {}
     for t in (0.5, 2.0):
         shots[t] = screenshot(browser, f"{exported.as_uri()}?t={t}", tmp_path / f"t{t}.png", tmp_path / f"profile{t}")
@@ -207,7 +219,7 @@ def test_live_replay_serves_the_scene_on_localhost(capsys):
         with urllib.request.urlopen(live.url, timeout=10) as response:
             assert response.status == 200
             assert b"MeshCat" in response.read()
-        server = live.visualizer.window.server_proc
+        server = live.process
     assert server.poll() is not None, "close() must stop the server"
 
 
@@ -248,5 +260,5 @@ def test_replay_command_serves_live_until_ctrl_c(tmp_path, monkeypatch):
     args = add_replay_arguments(argparse.ArgumentParser()).parse_args([str(saved), "--speed", "3", "--no-browser"])
     assert replay_command(args) == 0
     assert calls == {"speed": 3.0, "fps": 30.0, "open_browser": False, "loops": None,
-                     "wait_for_browser": True, "samples": 51}
+                     "wait_for_browser": True, "host": "127.0.0.1", "samples": 51}
     assert FakeLive.closed

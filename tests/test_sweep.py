@@ -73,10 +73,12 @@ def test_two_workers_give_the_same_table_and_write_whole_rows_as_runs_finish(ser
     assert table(tmp_path) == table(serial[1])
     assert (tmp_path / PLOT_NAME).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert set(result.paths) >= {"csv", "plot", "metadata"}
-    if importlib.util.find_spec("pyarrow") is None:  # the parquet copy needs pyarrow (the [sweep] extra)
-        assert "parquet" not in result.paths and not (tmp_path / "sweep.parquet").exists()
-        return
+    if importlib.util.find_spec("pyarrow") is None:  # in the test extra: its absence is a broken set-up, not a skip
+        pytest.fail("pyarrow is not installed, so sweep.parquet is not checked: pip install -e '.[test]' "
+                    "(the test extra has it)", pytrace=False)
     import pyarrow.parquet as pq
+
+    assert result.paths["parquet"] == tmp_path / "sweep.parquet"
 
     mine, theirs = pq.read_table(tmp_path / "sweep.parquet"), pq.read_table(serial[1] / "sweep.parquet")
     as_text = lambda t: {k: list(map(repr, v)) for k, v in t.drop(["wall_time"]).to_pydict().items()}  # noqa: E731

@@ -7,8 +7,10 @@ the desired end-effector paths, with a marker on each at the current time. Frame
 decimated to the display rate: a frame every ``speed / fps`` seconds of simulated time,
 shown every ``1 / fps`` seconds of wall time.
 
-* :func:`replay_live` serves the scene from meshcat's own server on 127.0.0.1 and moves
-  the robot in a sleep-paced loop, with the time written on a label in the scene.
+* :func:`replay_live` serves the scene from a meshcat server bound to 127.0.0.1 (another
+  address only when asked: ``host``, ``--host``) and moves the robot in a sleep-paced loop,
+  with the time written on a label in the scene. The server
+  (:mod:`rled_redundant.replay_server`) ends with this process, however it ends.
 * :func:`export_html` records the motion as a meshcat animation and writes the static
   page meshcat makes of it, plus a small script that shows the time and that can hold the
   animation at a chosen time (``replay.html?t=1.5``, in simulated seconds).
@@ -21,8 +23,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import ipaddress
 import json
 import math
+import os
+import socket
+import subprocess
+import sys
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -34,6 +42,7 @@ import pinocchio as pin
 
 from .exceptions import ParameterError, RledError
 from .model import RobotModel
+from .replay_server import LOCALHOST
 from .results import Results
 
 __all__ = [
@@ -351,35 +360,87 @@ def _load_floor(vis: Any, points: np.ndarray) -> None:
     ))
 
 
-def _start_server() -> Any:
-    """A meshcat Visualizer with its own server on 127.0.0.1 (meshcat's banner silenced)."""
+def _check_host(host: str) -> bool:
+    """Whether ``host`` is loopback only, after checking that it is an address of this machine
+    that a server can bind (before starting one)."""
+    try:
+        infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+        for family, kind, proto, _, address in infos:
+            with socket.socket(family, kind, proto) as probe:
+                probe.bind(address)
+    except OSError as exc:
+        raise ReplayError(f"--host {host}: cannot serve the replay there ({exc.strerror or exc}); give an address "
+                          f"of this machine, or leave --host out ({LOCALHOST}: this machine only).") from None
+    return all(ipaddress.ip_address(address[0].split("%")[0]).is_loopback for *_, address in infos)
+
+
+@dataclass
+class _Server:
+    """A meshcat server of ours (:mod:`rled_redundant.replay_server`) and the visualizer that drives it."""
+
+    visualizer: Any
+    process: subprocess.Popen
+    host: str
+    loopback: bool
+
+    def close(self) -> None:
+        # meshcat 0.3.2's Visualizer.close() calls a ViewerWindow.close() that does not exist
+        with contextlib.suppress(Exception):
+            self.visualizer.window.zmq_socket.close(linger=0)
+        proc = self.process
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        for stream in (proc.stdin, proc.stdout, proc.stderr):
+            if stream is not None:
+                with contextlib.suppress(OSError):
+                    stream.close()
+
+
+def _start_server(host: str = LOCALHOST) -> _Server:
+    """A meshcat Visualizer on a server of ours whose web page is served on ``host`` only.
+
+    The server's standard input is a pipe from this process: it exits when that closes, so it
+    ends with this process however this one ends; on Linux it is also killed at once with the
+    thread that starts it, when that is the main thread (``PR_SET_PDEATHSIG`` is per thread)."""
+    loopback = _check_host(host)
     meshcat = _meshcat()
-    with contextlib.redirect_stdout(io.StringIO()):
-        return meshcat.Visualizer()
+    args = [sys.executable, "-u", "-m", "rled_redundant.replay_server", "--host", host, "--parent", str(os.getpid())]
+    if threading.current_thread() is threading.main_thread():
+        args.append("--die-with-parent")
+    package_root = str(Path(__file__).resolve().parent.parent)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH")) if p)}
+    proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    try:
+        lines = {}
+        while len(lines) < 2:
+            raw = proc.stdout.readline()
+            if not raw:  # the server exited
+                break
+            key, _, value = raw.decode("utf-8", "replace").strip().partition("=")
+            if key in ("zmq_url", "web_url"):
+                lines[key] = value
+        if len(lines) < 2:
+            proc.wait(timeout=10)
+            why = proc.stderr.read().decode("utf-8", "replace").strip().splitlines()
+            raise ReplayError(f"The replay's meshcat server did not start ({why[-1] if why else 'no message'}).")
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat's banner
+            vis = meshcat.Visualizer(zmq_url=lines["zmq_url"])
+    except BaseException:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait(timeout=10)
+        raise
+    return _Server(visualizer=vis, process=proc, host=host, loopback=loopback)
 
 
 @contextlib.contextmanager
 def _server():
-    vis = _start_server()
+    server = _start_server()
     try:
-        yield vis
+        yield server.visualizer
     finally:
-        _shutdown(vis)
-
-
-def _shutdown(vis: Any) -> None:
-    # meshcat 0.3.2's Visualizer.close() calls a ViewerWindow.close() that does not exist
-    window = vis.window
-    with contextlib.suppress(Exception):
-        window.zmq_socket.close(linger=0)
-    proc = getattr(window, "server_proc", None)
-    if proc is not None and proc.poll() is None:
-        proc.kill()
-        proc.wait(timeout=10)
-    if proc is not None:
-        for stream in (proc.stdout, proc.stderr):
-            if stream is not None:
-                stream.close()
+        server.close()
 
 
 def _setup(vis: Any, scene: _Scene) -> _Camera:
@@ -404,14 +465,20 @@ def _check_rates(speed: float, fps: float) -> None:
 class LiveReplay:
     """A live replay's meshcat server: ``url`` to open in a browser; :meth:`close` stops it.
 
-    The server also stops when the Python process exits.
+    The server also stops when the Python process ends, however it ends.
     """
 
     url: str
     visualizer: Any
+    server: _Server
+
+    @property
+    def process(self) -> subprocess.Popen:
+        """The server's process."""
+        return self.server.process
 
     def close(self) -> None:
-        _shutdown(self.visualizer)
+        self.server.close()
 
     def __enter__(self) -> "LiveReplay":
         return self
@@ -432,8 +499,9 @@ def replay_live(
     fps: float = 30.0,
     loops: int | None = 1,
     wait_for_browser: bool = False,
+    host: str = LOCALHOST,
 ) -> LiveReplay:
-    """Serve the run in meshcat (127.0.0.1) and play it at ``speed`` × real time.
+    """Serve the run in meshcat (on 127.0.0.1: this machine only) and play it at ``speed`` × real time.
 
     Args:
         results: the run; ``results.config["robot"]`` names the robot unless ``model`` is given.
@@ -444,19 +512,24 @@ def replay_live(
         loops: how many times to play; ``None`` repeats until Ctrl-C, then stops the server
             and re-raises ``KeyboardInterrupt``.
         wait_for_browser: block until a browser has connected before playing.
+        host: the address the web page is served on; another than 127.0.0.1 (e.g. ``0.0.0.0``,
+            every interface) lets other machines watch, and anyone who reaches it.
 
     Returns:
         The server's handle; its ``url`` (also printed) stays served until ``close()``.
     """
     _check_rates(speed, fps)
     scene = _scene(results, model)
-    vis = _start_server()
-    live = LiveReplay(url=vis.url(), visualizer=vis)
+    server = _start_server(host)
+    vis = server.visualizer
+    live = LiveReplay(url=vis.url(), visualizer=vis, server=server)
     try:
         camera = _setup(vis, scene)
         frames = scene.frames(fps, speed)
         _show_frame(vis, scene, int(frames[0]), camera)
         print(f"meshcat replay of {scene.robot.source} at {live.url}", flush=True)
+        if not server.loopback:
+            print(f"note: served on {host}, not on this machine only: anyone who can reach it can watch", flush=True)
         if open_browser:
             vis.open()
         if wait_for_browser:
@@ -541,6 +614,7 @@ def export_html(
         The path written (parent folders created).
     """
     _check_rates(speed, fps)
+    path = _html_target(path)
     mc = _meshcat()
     scene = _scene(results, model)
     frames = scene.frames(fps, speed)
@@ -559,9 +633,25 @@ def export_html(
         vis.set_animation(animation, play=True, repetitions=math.inf)
         html = vis.static_html()
     html = _with_overlay(html, t0=t0, t_end=float(scene.t[-1]), speed=speed, has_desired=scene.z_d is not None)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(html, encoding="utf-8")
+    except OSError as exc:
+        raise ReplayError(f"Cannot write {path} ({exc.strerror or exc}); give a file in a folder you can "
+                          "write.") from None
+    return path
+
+
+def _html_target(path: str | Path, label: str = "") -> Path:
+    """``path`` as a file to write the page to, checked before anything is made."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(html, encoding="utf-8")
+    if path.is_dir():
+        raise ReplayError(f"{label}{path} is a folder; give the HTML file to write, e.g. {path / 'replay.html'}.")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ReplayError(f"{label}{path}: {parent} is a file, not a folder; give a path in a folder.")
+            break
     return path
 
 
@@ -629,11 +719,16 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
                         help="live replay: times to play the run, 0 = repeat until Ctrl-C (default 0)")
     parser.add_argument("--no-browser", action="store_true",
                         help="live replay: only print the URL, do not open a web browser")
+    parser.add_argument("--host", default=LOCALHOST, metavar="ADDRESS",
+                        help="live replay: the address to serve the viewer on (default %(default)s: this machine "
+                             "only; 0.0.0.0 lets every machine that reaches this one watch)")
     return parser
 
 
 def replay_command(args: argparse.Namespace) -> int:
     """Run ``rled-redundant replay`` with the arguments of :func:`add_replay_arguments`; returns the exit code."""
+    if args.html is not None:
+        _html_target(args.html, "--html ")
     results = Results.load(args.results)
     if args.html is not None:
         path = export_html(results, args.html, fps=args.fps, speed=args.speed)
@@ -644,7 +739,7 @@ def replay_command(args: argparse.Namespace) -> int:
     live = None
     try:
         live = replay_live(results, speed=args.speed, fps=args.fps, open_browser=not args.no_browser,
-                           loops=args.loops or None, wait_for_browser=True)
+                           loops=args.loops or None, wait_for_browser=True, host=args.host)
         print("played; the viewer stays up until Ctrl-C", flush=True)
         while True:
             time.sleep(3600.0)

@@ -17,16 +17,25 @@ The runs go to a local process pool (default) or to an existing Dask cluster
 line then ``fsync`` per finished run, so an interrupted sweep keeps complete rows that
 ``resume=True`` does not redo. At the end it rewrites the CSV sorted (temporary file, then
 ``os.replace``), writes ``sweep.parquet`` when pyarrow is installed, and ``errors.png``.
+
+A local pool's workers end with the sweep: they ignore Ctrl-C (the parent alone handles it:
+it stops them and raises :class:`SweepInterrupted`, the finished rows kept) and, on Linux,
+the kernel kills them when their parent dies, SIGKILL included (``PR_SET_PDEATHSIG``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import ctypes
+import ctypes.util
 import io
 import json
 import math
 import multiprocessing
 import os
+import select
+import signal
 import sys
 import threading
 import time
@@ -35,18 +44,21 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
+from urllib.parse import urlsplit
 
 import numpy as np
 
 from . import metrics
-from .exceptions import RledError
+from .exceptions import RledError, SweepInterrupted
 from .engine.simulate import simulate
 from .model import InertialPerturbation, RobotModel
-from .results import COMPLETED
+from .progress import reporter
+from .results import COMPLETED, INTERRUPTED
 from .scenario import Scenario, Setup, SweepSpec, build, load_scenario, scenario_from_dict
 
-__all__ = ["Draw", "SweepError", "SweepProgress", "SweepResult", "draw", "build_draw", "run_draw", "sweep",
-           "progress_bar", "read_csv", "error_figure", "CSV_NAME", "PARQUET_NAME", "PLOT_NAME", "METADATA_NAME"]
+__all__ = ["Draw", "SweepError", "SweepInterrupted", "SweepProgress", "SweepResult", "draw", "build_draw",
+           "run_draw", "sweep", "progress_bar", "read_csv", "error_figure", "CSV_NAME", "PARQUET_NAME", "PLOT_NAME",
+           "METADATA_NAME"]
 
 CSV_NAME = "sweep.csv"
 PARQUET_NAME = "sweep.parquet"
@@ -57,6 +69,9 @@ _TEXT_COLUMNS = ("controller", "status")
 _INT_COLUMNS = ("draw", "seed")
 _LOST_RETRIES = 2
 _CONNECT_TIMEOUT = 20.0  # [s] to reach a Dask scheduler
+_WORKER_TIMEOUT = 30.0  # [s] for a Dask scheduler to have a worker
+_DASK_PROTOCOLS = ("tcp", "tls")
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 class SweepError(RledError):
@@ -198,7 +213,8 @@ def run_draw(scenario: Scenario | dict | str | Path, seed: int, index: int, cont
     try:
         setup, d = build_draw(scenario, seed, index, controller)
         row.update(d.columns())
-        results = simulate(setup.system, setup.scenario.simulation, config=setup.config, engine=engine)
+        results = simulate(setup.system, setup.scenario.simulation, config=setup.config, engine=engine,
+                           progress=reporter((int(index), controller)))  # to a board the parent made, if any
         values = {"l2_e": metrics.l2_per_coordinate(results), "peak_current": metrics.peak(results, "I"),
                   "peak_voltage": metrics.peak(results, "U"),
                   "peak_current_after_1s": metrics.peak(results, "I", 1.0),
@@ -352,6 +368,66 @@ def _run_serial(tasks: list[tuple]) -> Iterator[tuple[tuple, dict | BaseExceptio
         yield task, _task(task)
 
 
+def _worker_start(parent: int) -> None:
+    """A pool worker's first act: ignore Ctrl-C (the terminal sends it to the whole process
+    group; the parent stops the workers), and end with ``parent``, whatever kills it.
+
+    A forked or spawned worker is the parent's child: on Linux the kernel kills it when the
+    parent dies (``PR_SET_PDEATHSIG``). A worker of multiprocessing's forkserver is the
+    forkserver's child, and the forkserver lives as long as its workers do: such a worker
+    watches the parent itself."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if os.getppid() == parent and sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+        else:
+            if os.getppid() != parent:  # the parent died before prctl: the signal will never come
+                os._exit(1)
+            return
+    _watch_parent(parent)
+
+
+def _watch_parent(parent: int) -> None:
+    """Exit as soon as process ``parent`` has ended (a pidfd where there is one, else every 0.5 s)."""
+    try:
+        pidfd = os.pidfd_open(parent)
+    except ProcessLookupError:
+        os._exit(1)
+    except (AttributeError, OSError):
+        pidfd = None
+
+    def wait() -> None:
+        if pidfd is not None:
+            select.select([pidfd], [], [])
+        else:
+            while True:
+                time.sleep(0.5)
+                try:
+                    os.kill(parent, 0)
+                except ProcessLookupError:
+                    break
+                except PermissionError:
+                    pass
+        os._exit(1)
+
+    threading.Thread(target=wait, name="parent-watch", daemon=True).start()
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now, its running tasks included (an interrupted sweep does not wait for them)."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python 3.14
+    if terminate is not None:
+        terminate()
+    else:
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            with contextlib.suppress(OSError, ValueError):
+                process.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
 def _pool_context():
     """fork where it is safe (Linux, no other thread to copy half-way): the workers start at
     once, with everything imported; else forkserver (one import, then forks); else spawn."""
@@ -368,7 +444,9 @@ def _pool_context():
 def _run_pool(tasks: list[tuple], workers: int) -> Iterator[tuple[tuple, dict | BaseException]]:
     from concurrent.futures import as_completed
 
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context())
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(), initializer=_worker_start,
+                               initargs=(os.getpid(),))
+    finished = False
     try:
         futures = {pool.submit(_task, task): task for task in tasks}
         for fut in as_completed(futures):
@@ -376,37 +454,74 @@ def _run_pool(tasks: list[tuple], workers: int) -> Iterator[tuple[tuple, dict | 
                 yield futures[fut], fut.result()
             except Exception as exc:  # noqa: BLE001 — a lost worker, not a run's failure
                 yield futures[fut], exc
+        finished = True
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if finished:
+            pool.shutdown(wait=True)
+        else:  # Ctrl-C, or the caller stopped early
+            _stop_workers(pool)
 
 
-def _run_dask(tasks: list[tuple], scheduler) -> Iterator[tuple[tuple, dict | BaseException]]:
+def _check_scheduler(address: str) -> None:
+    """A Dask address as its scheduler prints it (``tcp://10.0.0.5:8786``), checked before any
+    connection is tried: Dask would take a bare host for a path and wait, or guess a port."""
     try:
-        from distributed import Client, as_completed
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError:
+        problem = "its port is not a number from 1 to 65535"
+    else:
+        if parts.scheme not in _DASK_PROTOCOLS:
+            problem = "it does not start with tcp:// (or tls://)"
+        elif not parts.hostname:
+            problem = "it has no host"
+        elif port is None:
+            problem = "it has no port"
+        elif port == 0:
+            problem = "its port is not a number from 1 to 65535"
+        else:
+            return
+    raise SweepError(f"scheduler = {address!r} (--scheduler) is not a Dask scheduler address: {problem}. Give the "
+                     "address the scheduler prints, with its protocol and port (e.g. tcp://10.0.0.5:8786), or "
+                     "leave --scheduler out to run on this machine's cores.")
+
+
+def _dask_client(scheduler: str):
+    """A client of the Dask scheduler at ``scheduler`` that has at least one worker."""
+    try:
+        from distributed import Client
     except ImportError:
         raise ImportError("A sweep on a Dask cluster needs Dask's distributed: "
                           "pip install 'rled_redundant[sweep]' (or 'dask[distributed]').") from None
-    own = isinstance(scheduler, str)
-    if own:
-        try:
-            client = Client(scheduler, set_as_default=False, timeout=_CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as exc:
-            raise SweepError(f"Cannot reach the Dask scheduler at '{scheduler}': {exc}. Give the address its "
-                             "scheduler prints (e.g. tcp://10.0.0.5:8786), or leave --scheduler out to run "
-                             "on this machine's cores.") from None
-    else:
-        client = scheduler
     try:
-        futures = {client.submit(_task, task, pure=False): task for task in tasks}
-        for fut in as_completed(list(futures), loop=client.loop):
-            try:
-                yield futures[fut], fut.result()
-            except Exception as exc:  # noqa: BLE001 — a lost worker (KilledWorker, …)
-                yield futures[fut], exc
-            fut.release()
-    finally:
-        if own:
-            client.close()
+        client = Client(scheduler, set_as_default=False, timeout=_CONNECT_TIMEOUT)
+    except (OSError, TimeoutError) as exc:
+        raise SweepError(f"Cannot reach the Dask scheduler at '{scheduler}': {exc}. Give the address its "
+                         "scheduler prints (e.g. tcp://10.0.0.5:8786), or leave --scheduler out to run "
+                         "on this machine's cores.") from None
+    try:
+        client.wait_for_workers(1, timeout=_WORKER_TIMEOUT)
+    except (OSError, TimeoutError):
+        client.close()
+        raise SweepError(f"The Dask scheduler at '{scheduler}' has no workers (none joined within "
+                         f"{_WORKER_TIMEOUT:g} s): start some on it (`dask worker {scheduler}`), or leave --scheduler "
+                         "out to run on this machine's cores.") from None
+    except BaseException:
+        client.close()
+        raise
+    return client
+
+
+def _run_dask(tasks: list[tuple], client) -> Iterator[tuple[tuple, dict | BaseException]]:
+    from distributed import as_completed
+
+    futures = {client.submit(_task, task, pure=False): task for task in tasks}
+    for fut in as_completed(list(futures), loop=client.loop):
+        try:
+            yield futures[fut], fut.result()
+        except Exception as exc:  # noqa: BLE001 — a lost worker (KilledWorker, …)
+            yield futures[fut], exc
+        fut.release()
 
 
 def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: float | None = None,
@@ -424,8 +539,11 @@ def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: flo
             They are forked (Linux, this process has no other thread) or else started by
             multiprocessing's forkserver or spawn, which import the main script again: call
             ``sweep`` from a script under ``if __name__ == "__main__":``.
-        scheduler: a Dask scheduler address (``"tcp://host:8786"``) or a
-            ``distributed.Client``; the runs go there instead of a local pool.
+        scheduler: a Dask scheduler address (``"tcp://host:8786"``, protocol and port
+            required: checked before any connection) or a ``distributed.Client``; the runs go
+            there instead of a local pool. The connection is made before the table: an
+            unreachable scheduler, or one with no worker within ``_WORKER_TIMEOUT`` (30 s),
+            is a :class:`SweepError` that leaves no table behind.
         resume: finish the table in ``out``: the (draw, controller) rows it has are kept,
             not rerun. Without it an existing table is an error, not overwritten.
         progress: called after each run with a :class:`SweepProgress` (None: quiet).
@@ -434,8 +552,15 @@ def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: flo
             Every row of a sweep runs on the same engine (its tables are the same for any
             number of workers), which ``sweep.json`` records and a resume keeps.
         log: gets a line for each step that is not a run (compiling), e.g. ``print``.
+
+    Raises:
+        SweepInterrupted: on Ctrl-C (``KeyboardInterrupt``): the workers are stopped, the rows
+            finished before it stay in ``sweep.csv`` (``resume=True`` finishes the table), a
+            table this call made with no row yet is removed.
     """
     started = time.perf_counter()
+    if isinstance(scheduler, str):
+        _check_scheduler(scheduler)
     scenario = _as_scenario(scenario)
     if horizon is not None:
         scenario = scenario.replace(**{"simulation.horizon": float(horizon)})
@@ -449,63 +574,86 @@ def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: flo
     setups = [build(scenario.replace(**{"controller.kind": kind})) for kind in controllers]  # errors stop us here
     model = setups[0].true_model
     columns = _columns(draw(scenario.sweep, model, seed, 0).columns(), model.m, model.n)
-    if resume and out is not None and (Path(out) / METADATA_NAME).is_file():
-        engine = json.loads((Path(out) / METADATA_NAME).read_text()).get("engine", engine)
-    engine = _engine(setups, engine, runs, log or (lambda line: None))
-    meta = {"scenario": data, "seed": int(seed), "horizon": scenario.simulation.horizon,
-            "controllers": list(controllers), "columns": columns, "engine": engine}
-    source = None if scenario.source is None else str(scenario.source)
+    if resume and out is None:
+        raise SweepError("resume needs the folder of the table to finish: give out.")
+    own_client = isinstance(scheduler, str)
+    client = _dask_client(scheduler) if own_client else scheduler  # before the table: a failure writes nothing
 
     paths: dict[str, Path] = {}
     rows: list[dict] = []
-    fd = None
-    if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        paths = {"csv": out / CSV_NAME, "metadata": out / METADATA_NAME}
-        rows = _start_table(paths, meta, resume)
-        fd = os.open(paths["csv"], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        if os.fstat(fd).st_size == 0:
-            _append(fd, _csv_line(columns))
-    elif resume:
-        raise SweepError("resume needs the folder of the table to finish: give out.")
-
-    have = {(r["draw"], r["controller"]) for r in rows}
-    pending = [((data, source), int(seed), d, c, engine) for d in range(runs) for c in controllers
-               if (d, c) not in have]
-    total, done, failed, reason = len(pending), 0, 0, ""
-    workers = max(1, int(workers or os.cpu_count() or 1))
+    fd, fresh, written, finished, interrupted = None, False, 0, False, False
+    total = 0
     try:
-        for attempt in range(1 + _LOST_RETRIES):
-            if not pending:
-                break
-            if scheduler is not None:
-                results = _run_dask(pending, scheduler)
-            elif workers == 1 or (len(pending) == 1 and attempt == 0):
+        if resume and (Path(out) / METADATA_NAME).is_file():
+            engine = json.loads((Path(out) / METADATA_NAME).read_text()).get("engine", engine)
+        engine = _engine(setups, engine, runs, log or (lambda line: None))
+        meta = {"scenario": data, "seed": int(seed), "horizon": scenario.simulation.horizon,
+                "controllers": list(controllers), "columns": columns, "engine": engine}
+        source = None if scenario.source is None else str(scenario.source)
+        if out is not None:
+            out = Path(out)
+            out.mkdir(parents=True, exist_ok=True)
+            paths = {"csv": out / CSV_NAME, "metadata": out / METADATA_NAME}
+            fresh = not paths["csv"].exists()
+            rows = _start_table(paths, meta, resume)
+            fd = os.open(paths["csv"], os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            if os.fstat(fd).st_size == 0:
+                _append(fd, _csv_line(columns))
+
+        have = {(r["draw"], r["controller"]) for r in rows}
+        pending = [((data, source), int(seed), d, c, engine) for d in range(runs) for c in controllers
+                   if (d, c) not in have]
+        total, done, failed, reason = len(pending), 0, 0, ""
+        workers = max(1, int(workers or os.cpu_count() or 1))
+        try:
+            for attempt in range(1 + _LOST_RETRIES):
+                if not pending:
+                    break
                 # a run that killed its worker is never retried in this process: it would kill the sweep
-                results = _run_serial(pending)
-            else:
-                results = _run_pool(pending, min(workers, len(pending)))
-            lost = []
-            for task, row in results:
-                if isinstance(row, BaseException):
-                    lost.append(task)
-                    reason = _one_line(f"{type(row).__name__}: {row}")
-                    continue
-                row = {c: row.get(c, math.nan) for c in columns}
-                if fd is not None:
-                    _append(fd, _csv_line(row[c] for c in columns))
-                rows.append(row)
-                done += 1
-                failed += row["status"] != COMPLETED
-                if progress is not None:
-                    progress(SweepProgress(done=done, total=total, row=row, failed=failed,
-                                           elapsed=time.perf_counter() - started))
-            pending = lost
+                serial = client is None and (workers == 1 or (len(pending) == 1 and attempt == 0))
+                if client is not None:
+                    results = _run_dask(pending, client)
+                elif serial:
+                    results = _run_serial(pending)
+                else:
+                    results = _run_pool(pending, min(workers, len(pending)))
+                lost = []
+                with contextlib.closing(results):  # stops the pool at once on Ctrl-C
+                    for task, row in results:
+                        if not isinstance(row, BaseException) and row["status"].startswith(INTERRUPTED):
+                            if serial:  # Ctrl-C in this process, which the run turned into its status
+                                raise KeyboardInterrupt
+                            row = RuntimeError(f"the run was interrupted on its worker ({row['status']})")
+                        if isinstance(row, BaseException):
+                            lost.append(task)
+                            reason = _one_line(f"{type(row).__name__}: {row}")
+                            continue
+                        row = {c: row.get(c, math.nan) for c in columns}
+                        if fd is not None:
+                            _append(fd, _csv_line(row[c] for c in columns))
+                            written += 1
+                        rows.append(row)
+                        done += 1
+                        failed += row["status"] != COMPLETED
+                        if progress is not None:
+                            progress(SweepProgress(done=done, total=total, row=row, failed=failed,
+                                                   elapsed=time.perf_counter() - started))
+                pending = lost
+        except KeyboardInterrupt:
+            interrupted = True
+        finished = not interrupted
     finally:
         if fd is not None:
             os.close(fd)
+        if own_client:
+            client.close()
+        if not finished and fresh and not written:  # an empty table would only block the next plain run
+            for path in paths.values():
+                path.unlink(missing_ok=True)
 
+    if interrupted:
+        raise _interrupted(rows, runs * len(controllers), paths.get("csv") if written or not fresh else None,
+                           out, columns, controllers, engine, time.perf_counter() - started) from None
     rows = _sort(rows, controllers)
     if out is not None:
         _write_atomic(paths["csv"], _table_text(columns, rows))
@@ -517,6 +665,22 @@ def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: flo
     return SweepResult(rows=rows, columns=columns, ran=done, missing=[(t[2], t[3]) for t in pending], engine=engine,
                        missing_reason=reason if pending else "", wall_time=time.perf_counter() - started,
                        paths=paths)
+
+
+def _interrupted(rows: list[dict], runs: int, table: Path | None, out: Path | None, columns: list[str],
+                 controllers: tuple[str, ...], engine: str, wall_time: float) -> SweepInterrupted:
+    rows = _sort(rows, controllers)
+    result = SweepResult(rows=rows, columns=columns, ran=len(rows), wall_time=wall_time, engine=engine,
+                         paths={} if table is None else {"csv": table})
+    if table is not None:
+        message = (f"sweep interrupted (Ctrl-C) after {len(rows)} of {runs} runs; the finished rows are in {table}: "
+                   "run the same command with --resume to finish it.")
+    elif out is not None:
+        message = f"sweep interrupted (Ctrl-C) before any of its {runs} runs finished; nothing was written to {out}."
+    else:
+        message = (f"sweep interrupted (Ctrl-C) after {len(rows)} of {runs} runs (no output folder: its result "
+                   "holds them).")
+    return SweepInterrupted(message, result)
 
 
 #: What a step costs on the interpreted path, and what compiling a configuration costs, about
