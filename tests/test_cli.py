@@ -1,15 +1,19 @@
-"""The `rled-redundant` command line: run (its summary, its results file, overrides, a run
-that diverges), scenarios, and errors that end with status 2 and one line instead of a
-traceback. (`reproduce` is in test_reproduction.py, `sweep` in test_sweep.py.)"""
+"""The `rled-redundant` command line: run (its summary, its progress, its results file,
+overrides, a run that diverges and why), scenarios, the help of every option, and errors that
+end with status 2 and one line instead of a traceback. (`reproduce` is in test_reproduction.py,
+`sweep` in test_sweep.py and test_progress.py.)"""
 
 from __future__ import annotations
 
+import argparse
 import json
+import re
 
 import pytest
 
 from rled_redundant import metrics
-from rled_redundant.cli import main
+from rled_redundant.cli import build_parser, main
+from rled_redundant.reproduction import LITERAL_CAUSE
 from rled_redundant.results import Results
 from rled_redundant.scenario import scenario_descriptions
 
@@ -40,7 +44,9 @@ def test_run_json_is_the_summary_of_the_saved_results(tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     path = tmp_path / "paper-g3-proposed.npz"
     assert report.pop("results") == str(path) and report.pop("scenario") == "paper-g3-proposed"
-    assert report == json.loads(json.dumps(metrics.summary(Results.load(path))))
+    saved = Results.load(path)
+    assert report.pop("verdict") == json.loads(json.dumps(saved.verdict))  # the verdict the file keeps
+    assert report == json.loads(json.dumps(metrics.summary(saved)))
     assert report["status"] == "completed" and report["engine"] == "interpreted"
 
 
@@ -97,7 +103,7 @@ def test_a_run_that_diverges_keeps_its_samples_and_exits_1(tmp_path, capsys):
     assert res.status.startswith("diverged at t = ") and "simulation.max_task_error" in res.status
     assert 0.0 < res.final_time < 0.2
     assert f"the run {res.status}; the {res.t.size} samples before that are in" in captured.err
-    assert captured.out.startswith(f"tight: {res.status} at t = ")
+    assert captured.out.startswith(f"tight: {res.status} (interpreted engine, ")  # the time said once
 
 
 @pytest.mark.parametrize(("text", "match"), [
@@ -166,3 +172,92 @@ def test_argument_errors_exit_with_usage(capsys):
     with pytest.raises(SystemExit):
         main(["sweep", "paper", "--seed", "1"])  # --runs is required
     assert "--runs" in capsys.readouterr().err
+
+
+def subcommands():
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    return parser, sub.choices
+
+
+def expanded_help(action: argparse.Action) -> str:
+    return (action.help or "") % {"default": action.default, "prog": "rled-redundant"}
+
+
+def test_every_option_of_every_command_says_what_it_does_and_its_default():
+    parser, commands = subcommands()
+    for command, sub in {"(main)": parser, **commands}.items():
+        for action in sub._actions:
+            if isinstance(action, (argparse._HelpAction, argparse._SubParsersAction)):
+                continue
+            name = f"{command} {'/'.join(action.option_strings) or action.dest}"
+            text = expanded_help(action)
+            assert text.strip(), f"{name} has no help text"
+            flag = isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction))
+            if action.default is not None and not flag and not action.required:
+                value = action.default
+                shown = {str(value), f"{value:g}"} if isinstance(value, (int, float)) else {str(value)}
+                assert "default" in text and any(s in text for s in shown), f"{name}: no default {value!r}: {text!r}"
+            if action.choices:  # each choice is explained, not only listed
+                assert all(str(choice) in text for choice in action.choices), f"{name}: {text!r}"
+
+
+def test_every_command_has_a_description_in_plain_text():
+    parser, commands = subcommands()
+    for command, sub in {"(main)": parser, **commands}.items():
+        texts = [sub.description or ""] + [a.help or "" for a in sub._actions if a.help]
+        assert (sub.description or "").strip(), f"{command} has no description"
+        for text in texts:
+            assert not re.search(r"``|:(func|class|meth|mod|data|attr):|\.\. \w+::", text), f"{command}: {text!r}"
+    assert "reproduce" in commands and "20–90 s" in commands["reproduce"].description
+
+
+def test_run_shows_a_progress_bar_that_reaches_100_percent(tmp_path, capsys):
+    assert main(["run", "--horizon", "0.6", "--out", str(tmp_path), *INTERPRETED]) == 0
+    err = capsys.readouterr().err
+    shown = [int(m) for m in re.findall(r"paper-g1-proposed:\s+(\d+)%", err)]
+    assert shown and shown == sorted(shown) and shown[-1] == 100 and shown.count(100) == 1, err
+    assert shown[0] == 0 and any(0 < pct < 100 for pct in shown)  # at once, then on the way, not only the end
+
+
+def test_a_literal_run_that_diverges_says_why(tmp_path, capsys, monkeypatch):
+    # the laws as printed end at 2.7 s (a slow run: tests below); a current limit of 0.05 A ends them at once,
+    # through the same status
+    import dataclasses
+    import importlib
+
+    simulate_module = importlib.import_module("rled_redundant.engine.simulate")  # (the package re-exports the function)
+    real = simulate_module.simulate
+    monkeypatch.setattr(simulate_module, "simulate", lambda system, options, **kw: real(
+        system, dataclasses.replace(options, max_current=0.05), **kw))
+    assert main(["run", "--variant", "literal", "--horizon", "0.2", "--out", str(tmp_path), "--quiet",
+                 *INTERPRETED]) == 1
+    out = capsys.readouterr().out
+    assert "paper-g1-proposed-literal: diverged at t = " in out
+    why = next(line for line in out.splitlines() if line.startswith("  why: "))
+    assert why == f"  why: {LITERAL_CAUSE[0].upper()}{LITERAL_CAUSE[1:]}."
+    for finding in ("K_d1 = 0.5", "L = 5 H", "K₁ = 100", "1 250–2 300 rad/s", "networks carry nothing",
+                    "docs/paper-fidelity.md"):
+        assert finding in why
+    assert out.splitlines()[-1].startswith("  results: ")
+    assert main(["run", "--variant", "literal", "--horizon", "0.2", "--out", str(tmp_path), "--quiet", "--force",
+                 "--json", *INTERPRETED]) == 1
+    assert json.loads(capsys.readouterr().out)["cause"] == LITERAL_CAUSE
+
+
+def test_a_run_that_completes_or_diverges_for_another_reason_gives_no_cause(tmp_path, capsys):
+    assert main(["run", "--variant", "literal", "--horizon", "0.02", "--out", str(tmp_path), "--quiet",
+                 *INTERPRETED]) == 0
+    assert "why:" not in capsys.readouterr().out
+    scenario = tmp_path / "tight.toml"  # not the paper's scenario: no finding applies
+    scenario.write_text('extends = "paper"\nname = "tight"\n[simulation]\nmax_task_error = 1e-5\nhorizon = 0.2\n')
+    assert main(["run", str(scenario), "--out", str(tmp_path), "--quiet", *INTERPRETED]) == 1
+    assert "why:" not in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_the_literal_text_diverges_and_the_run_says_why(tmp_path, capsys):
+    assert main(["run", "--variant", "literal", "--horizon", "3", "--out", str(tmp_path), "--quiet",
+                 *INTERPRETED]) == 1
+    out = capsys.readouterr().out
+    assert "diverged at t = 2.7" in out and f"  why: {LITERAL_CAUSE[0].upper()}" in out

@@ -1,6 +1,7 @@
 """`rled-redundant reproduce` on a short horizon, checked file by file: the tables beside
-the paper's numbers, the summary against the saved runs, the figures, the runs; and the
-tables' formatting of runs that stopped early."""
+the paper's numbers, the summary against the saved runs, the figures, the runs, the progress
+it prints; and the tables' layout and footnotes (runs that stopped early, the t = 0 voltage
+step)."""
 
 from __future__ import annotations
 
@@ -8,15 +9,17 @@ import contextlib
 import csv
 import io
 import json
+import re
 
 import matplotlib.image
 import numpy as np
 import pytest
 
-from rled_redundant import metrics
+from rled_redundant import cli, metrics
 from rled_redundant.cli import main
 from rled_redundant.reproduction import (
-    PAPER_TABLE2, PAPER_TABLE3, RunRecord, format_table2, format_table3, scenarios_for, table2_rows, table3_rows,
+    LITERAL_CAUSE, PAPER_TABLE2, PAPER_TABLE3, RunRecord, format_table2, format_table3, scenarios_for, table2_rows,
+    table3_rows,
 )
 from rled_redundant.results import Results
 
@@ -42,7 +45,8 @@ TABLE2 = {
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduction")
     stdout = io.StringIO()
-    with contextlib.redirect_stdout(stdout):
+    with contextlib.redirect_stdout(stdout), pytest.MonkeyPatch.context() as patch:
+        patch.setattr(cli, "PROGRESS_EVERY", 0.1)  # (5 s by default) so that these short runs see some
         code = main(["reproduce", "--out", str(out), "--horizon", str(HORIZON), "--jobs", "2",
                      "--engine", "interpreted"])
     return code, out, stdout.getvalue()
@@ -79,9 +83,56 @@ def test_reproduce_succeeds_and_reports(reproduced):
     code, out, stdout = reproduced
     assert code == 0
     # 3 cases × (proposed, baseline), plus the baseline on the torque-driven arm for each case
-    assert "running 9 simulations (reproduction, start on_path, interpreted engine)" in stdout and "[9/9]" in stdout
+    first, second = stdout.splitlines()[:2]
+    assert first == ("preparing the reproduction (reproduction, start on_path): the paper's 3 cases for both "
+                     "controllers, and the baseline on the torque-driven arm")
+    assert second == ("running 9 simulations (reproduction, start on_path, interpreted engine) on 2 process(es): a "
+                      "line every 0.1 s while they run, and one per finished run")
     assert "Table 3" in stdout and "Table 2" in stdout
     assert f"wrote {out}/table3.csv" in stdout
+
+
+def test_reproduce_says_what_runs_as_it_goes(reproduced):
+    lines = reproduced[2].splitlines()
+    finished = [line for line in lines if re.match(r"\[ *[\d a-z]+\] \[\d/9\] ", line)]
+    assert [re.search(r"\[(\d)/9\]", line).group(1) for line in finished] == [str(k) for k in range(1, 10)]
+    labels = {line.split("] ", 2)[2].split(":")[0] for line in finished}
+    assert labels == {f"{c} {k}" for c in CASES for k in (*CONTROLLERS, "baseline (torque-driven arm)")}
+    assert all("L²[e] = (" in line and ") m, completed (" in line for line in finished)
+    going = [line for line in lines if re.match(r"\[ *[\d a-z]+\] \d/9 runs finished; ", line)]
+    assert going  # one line for the whole batch, never one per worker
+    for line in going:
+        assert re.search(r"; (running (g\d [a-z ()-]+ 0\.0\d\d/0\.05 s(, )?){1,2}|starting)(; |$)", line), line
+        assert line.endswith((" left", "time left: estimating"))
+
+
+def table_block(text: str) -> list[str]:
+    """The lines of the one table in ``text``: its header, its rule and its rows."""
+    lines = text.splitlines()
+    start = next(k for k, line in enumerate(lines) if line.startswith(("case |", "link |")))
+    end = next((k for k in range(start, len(lines)) if " | " not in lines[k] and "-|-" not in lines[k]), len(lines))
+    return lines[start:end]
+
+
+def separators(line: str) -> list[int]:
+    return [k for k, c in enumerate(line) if c == "|"]
+
+
+@pytest.mark.parametrize("which", ["Table 3", "Table 2"])
+def test_the_printed_tables_line_up_with_their_header(reproduced, which):
+    text = reproduced[2][reproduced[2].index(which):]
+    block = table_block(text)
+    assert len(block) == 2 + 3  # header, rule, three rows
+    assert all(separators(line) == separators(block[0]) for line in block), "\n".join(block)
+    for text in (format_table3(stopped_records()), format_table2(late_records())):
+        block = table_block(text)
+        assert all(separators(line) == separators(block[0]) for line in block), text
+
+
+def test_table3_has_the_readmes_column_order(reproduced):
+    header = table_block(reproduced[2][reproduced[2].index("Table 3"):])[0]
+    assert [cell.strip() for cell in header.split("|")] == [
+        "case", "proposed e(1)", "proposed e(2)", "baseline e(1)", "baseline e(2)"]
 
 
 def test_summary_has_one_record_per_case_and_controller(summary):
@@ -147,8 +198,15 @@ def test_the_printed_tables_are_the_csv_files(reproduced):
     _, out, stdout = reproduced
     for row in read_csv(out / "table3.csv"):
         line = next(x for x in stdout.splitlines() if x.startswith(row["case"] + " "))
-        assert f"{float(row['proposed_e1_ours']):.4f} (paper {float(row['proposed_e1_paper']):.4f})" in line
-        assert f"{float(row['baseline_e2_ours']):.4f} (paper {float(row['baseline_e2_paper']):.4f})" in line
+        cells = [cell.strip() for cell in line.split("|")]
+        assert cells == [row["case"], *(f"{float(row[f'{c}_e{i}_ours']):.4f} ({float(row[f'{c}_e{i}_paper']):.4f})"
+                                        for c in CONTROLLERS for i in (1, 2))]
+    text = stdout[stdout.index("Table 2"):]
+    for row, line in zip(read_csv(out / "table2.csv"), table_block(text)[2:]):
+        cells = [cell.strip() for cell in line.split("|")]
+        assert cells[0] == row["link"]
+        assert cells[1] == f"{float(row['g1_current_ours']):.2f} [—] ({float(row['g1_current_paper']):.1f})"
+        assert cells[6] == f"{float(row['g3_voltage_ours']):.0f} [—] ({float(row['g3_voltage_paper']):.0f})"
 
 
 @pytest.mark.parametrize("number", range(4, 10))
@@ -174,26 +232,79 @@ def test_tables_without_runs_still_show_the_papers_numbers():
     assert "(5.9)" in format_table2([]) and "—" in format_table2([])
 
 
-def record(case, controller, status, level=0.01):
-    t = np.linspace(0.0, 1.0, 11)
+def record(case, controller, status, level=0.01, duration=1.0, signals=None):
+    t = np.linspace(0.0, duration, int(round(10 * duration)) + 1)
     e = np.column_stack([level * np.ones_like(t), 2 * level * np.ones_like(t)])
-    res = Results(t=t, signals={"e": e, "e_N": np.zeros((t.size, 3))}, config={}, status=status)
+    res = Results(t=t, signals={"e": e, "e_N": np.zeros((t.size, 3)), **(signals(t) if signals else {})},
+                  config={}, status=status)
     return RunRecord(case, controller, res)
 
 
-def test_table3_marks_runs_that_stopped_early():
-    # a run that diverged is in the table with its L²[e] over the part it ran, marked, and the
-    # footnote says where and why it stopped
-    records = [record("g1", "proposed", "completed"),
-               record("g1", "baseline", "diverged at t = 2.529 s: |·| of v reached 50.6 rad/s (limit 50 rad/s)"),
-               record("g2", "baseline_torque", "diverged at t = 13.679 s: |·| of v reached 70.9 rad/s")]
-    text = format_table3(records)
-    g1 = next(line for line in text.splitlines() if line.startswith("g1"))
-    assert "0.0100 (paper" in g1 and "0.0100* (paper" in g1  # proposed plain, baseline marked
-    assert "g2 (0.0100, 0.0200)*" in text
-    assert "* g1 baseline: diverged at t = 2.529 s" in text
-    assert "* g2 baseline_torque: diverged at t = 13.679 s" in text
-    assert "* g1 proposed" not in text
+def stopped_records():
+    return [record("g1", "proposed", "completed"),
+            record("g1", "baseline", "diverged at t = 2.529 s: |·| of v reached 50.6 rad/s (limit 50 rad/s)"),
+            record("g2", "baseline", "diverged at t = 2.526 s: |·| of I reached 100.6 A (limit 100 A)"),
+            record("g2", "baseline_torque", "diverged at t = 13.679 s: |·| of v reached 70.9 rad/s")]
+
+
+def test_table3_marks_runs_that_stopped_early_and_says_where_and_why():
+    # a run that diverged is in the table with its L²[e] over the part it ran, marked, and a
+    # footnote says where it stopped and a line why
+    records = stopped_records()
+    lines = format_table3(records).splitlines()
+    g1 = [cell.strip() for cell in next(line for line in lines if line.startswith("g1")).split("|")]
+    assert g1 == ["g1", "0.0100 (0.0354)", "0.0200 (0.0323)", "0.0100* (0.5849)", "0.0200* (0.8532)"]
+    torque = next(k for k, line in enumerate(lines) if line.startswith("The baseline on the torque-driven arm"))
+    assert "g2 (0.0100, 0.0200)*" in lines[torque]
+    notes = lines[torque + 1:]
+    assert len(notes) == 5
+    assert notes[:3] == ["* g1 baseline: diverged at t = 2.529 s: |·| of v reached 50.6 rad/s (limit 50 rad/s)",
+                         "* g2 baseline: diverged at t = 2.526 s: |·| of I reached 100.6 A (limit 100 A)",
+                         "* g2 baseline (torque-driven arm): diverged at t = 13.679 s: |·| of v reached 70.9 rad/s"]
+    assert notes[3].startswith("  why (g1 baseline, g2 baseline): the torque-level baseline ignores the motors")
+    assert "L = 5 H" in notes[3] and "lower bound" in notes[3]
+    assert notes[4].startswith("  why (g2 baseline (torque-driven arm)): a limit of the integrator")
+    assert not any(line.startswith("* g1 proposed") for line in lines)
     rows = table3_rows(records)
     assert rows[1]["baseline_torque_plant_status"].startswith("diverged at t = 13.679 s")
     assert rows[0]["baseline_over_proposed_e1"] == pytest.approx(1.0)
+
+
+def test_literal_runs_that_stop_say_the_documented_cause():
+    records = [record("g1", "proposed", "diverged at t = 2.703 s: |·| of I reached 100.3 A (limit 100 A)")]
+    records[0].results.config = {"scenario": {"name": "paper-g1-proposed-literal"}}
+    text = format_table3(records)
+    assert f"  why (g1 proposed): {LITERAL_CAUSE}." in text.splitlines()
+
+
+def late_records():
+    """Proposed runs of 3 s whose voltage steps to 400·k V at t = 0 and stays within 20 V after."""
+    def signals(k):
+        def make(t):
+            U = np.outer(np.sin(3 * t), [20.0, 8.0, 7.0])
+            U[1] = [400.0 * k, -150.0, 200.0]
+            return {"U": U, "I": np.outer(np.cos(t), [2.6, 1.2, 1.2])}
+        return make
+
+    return [record(case, "proposed", "completed", duration=3.0, signals=signals(k + 1))
+            for k, case in enumerate(CASES)]
+
+
+def test_table2_explains_the_t0_voltage_step_and_the_currents():
+    lines = format_table2(late_records()).splitlines()
+    header = table_block("\n".join(lines))[0]
+    assert "g1 U [V]†" in header and "g1 I [A]‡" in header
+    step = next(line for line in lines if line.startswith("† "))
+    assert "400–1200 V, against the paper's 35–75 V" in step
+    assert "T_d(0) = (4, 1, 0) N·m steps in at t = 0" in step and "L = 5 H" in step
+    assert "every peak by t = 0.100 s" in step
+    late = np.abs(np.outer(np.sin(3 * np.linspace(0, 3, 31)[10:]), [20.0, 8.0, 7.0]))
+    assert step.endswith(f"after the first second our peaks are {late.max(axis=0).min():.0f}–{late.max():.0f} V.")
+    currents = next(line for line in lines if line.startswith("‡ "))
+    assert "(1.20–2.60 A) are below the paper's (1.6–5.9 A)" in currents
+
+
+def test_table2_of_short_runs_says_the_first_second_is_not_over(reproduced):
+    text = reproduced[2][reproduced[2].index("Table 2"):]
+    step = next(line for line in text.splitlines() if line.startswith("† "))
+    assert step.endswith("these runs end before the first second is over.")

@@ -7,6 +7,7 @@ the traceback. Ctrl-C stops with one line (exit 130), keeping what a run had.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -14,14 +15,19 @@ import sys
 import time
 from pathlib import Path
 
-from .exceptions import RledError
+from .exceptions import RledError, SweepInterrupted
 
 __all__ = ["main", "build_parser"]
 
+#: [s] between two progress lines of a command whose runs go on elsewhere (reproduce, sweep)
+PROGRESS_EVERY = 5.0
+
 DESCRIPTION = (
     "Simulate and control rigid-link electrically driven redundant arms: reproduce the paper's "
-    "section 7 (reproduce), run any scenario (run), sweep perturbed plants (sweep), replay a run "
-    "in the browser (replay), and compile configurations ahead of their runs (compile).")
+    "section 7 (reproduce), run any scenario (run) of those shipped (scenarios) or your own, sweep "
+    "perturbed plants (sweep), size gains and step for a new arm (tune), replay a run in the browser "
+    "(replay), and compile configurations ahead of their runs (compile). 'rled-redundant COMMAND --help' "
+    "gives each command's options.")
 
 
 def _progress_bar(label: str, quiet: bool):
@@ -31,13 +37,14 @@ def _progress_bar(label: str, quiet: bool):
 
     def update(fraction: float) -> None:
         pct = int(100 * fraction)
-        if pct // 5 != state["last"] // 5 or pct == 100:
+        if pct // 5 != state["last"] // 5 or (pct == 100 and state["last"] != 100):
             state["last"] = pct
             elapsed = time.perf_counter() - state["start"]
             left = elapsed * (1 - fraction) / fraction if fraction > 0.01 else float("nan")
             eta = f", ~{left:.0f} s left" if fraction < 1 and left == left else ""
             print(f"\r{label}: {pct:3d}%  ({elapsed:.1f} s{eta})   ", end="", file=sys.stderr, flush=True)
 
+    update(0.0)  # at once: the first steps' report comes after a chunk of them
     return update
 
 
@@ -93,8 +100,9 @@ def _scenario_for(args):
 
 def _cmd_run(args) -> int:
     from . import accel, metrics
-    from .scenario import build
     from .engine.simulate import simulate
+    from .scenario import build, judge_run
+    from .verdict import fit
 
     out = _output_folder(args.out)
     scenario = _scenario_for(args)
@@ -102,6 +110,9 @@ def _cmd_run(args) -> int:
     if path.exists() and not args.force:
         raise RledError(f"{path} exists (an earlier run); pass --force to replace it, or --out another folder.")
     setup = build(scenario)
+    if not args.quiet:  # gains and step that do not fit: said before the run, not only after it
+        for reason in fit(setup, scenario.verdict):
+            print(f"rled-redundant: {reason.severity}: {reason.message}", file=sys.stderr)
     engine = args.engine
     if engine == "auto":
         state = accel.status(setup.composition)
@@ -119,23 +130,40 @@ def _cmd_run(args) -> int:
                        progress=_progress_bar(scenario.name, args.quiet))
     if not args.quiet:
         print(file=sys.stderr)
+    results.verdict = judge_run(setup, results, engine=results.config.get("engine", engine),
+                                check_step=args.check_step).to_dict()
     saved = results.save(path)
     summary = metrics.summary(results)
+    cause = _known_cause(args, results.status)
     if args.json:
-        print(json.dumps({"scenario": scenario.name, **summary, "results": str(saved)}, indent=2))
+        print(json.dumps({"scenario": scenario.name, **summary, **({"cause": cause} if cause else {}),
+                          "verdict": results.verdict, "results": str(saved)}, indent=2))
     else:
-        print(_human_summary(scenario.name, summary, saved))
+        print(_human_summary(scenario.name, summary, saved, cause, results.verdict))
     if not results.completed:
         print(f"rled-redundant: the run {results.status}; the {results.t.size} samples before that are in {saved}.",
               file=sys.stderr)
     return 0 if results.completed else 1
 
 
-def _human_summary(name: str, s: dict, saved: Path) -> str:
+def _known_cause(args, status: str) -> str | None:
+    """Why a paper run diverged, when docs/paper-fidelity.md has found it: the paper's laws as
+    printed (--variant literal), or the torque-level baseline on the motors."""
+    if not status.startswith("diverged") or (args.scenario or "paper") != "paper":
+        return None
+    from .reproduction import LITERAL_CAUSE, stop_cause
+
+    if (args.controller or "proposed") == "baseline":
+        return stop_cause(args.case or "g1", "baseline")
+    return LITERAL_CAUSE if args.variant == "literal" else None
+
+
+def _human_summary(name: str, s: dict, saved: Path, cause: str | None = None, verdict: dict | None = None) -> str:
     def mm(values):
         return ", ".join(f"{1e3 * v:.2f}" for v in values)
 
-    lines = [f"{name}: {s['status']} at t = {s['final_time']:.3f} s ({s['engine']} engine, {s['wall_time']:.1f} s)",
+    ended = f"{s['status']} at t = {s['final_time']:.3f} s" if s["status"] == "completed" else s["status"]
+    lines = [f"{name}: {ended} ({s['engine']} engine, {s['wall_time']:.1f} s)",
              f"  L²[e] per task coordinate (eq. 50): {mm(s['l2_e'])} mm"]
     if s["l2_e_after_1s"]:
         lines.append(f"  L²[e] after the first second:       {mm(s['l2_e_after_1s'])} mm")
@@ -148,6 +176,14 @@ def _human_summary(name: str, s: dict, saved: Path) -> str:
                         if s["peak_voltage_after_1s"] else ""))
     else:
         lines.append(f"  peak |τ| per joint: {', '.join(f'{v:.2f}' for v in s['peak_torque'])} N·m")
+    if cause:
+        lines.append(f"  why: {cause[0].upper()}{cause[1:]}.")
+    if verdict is not None:
+        from .verdict import Verdict
+
+        first, *reasons = Verdict.from_dict(verdict).lines()
+        lines.append(f"  verdict: {first}" + ("" if reasons else " (integration accurate, no limit reached)"))
+        lines += ["  " + line for line in reasons]
     lines.append(f"  results: {saved}")
     return "\n".join(lines)
 
@@ -157,13 +193,81 @@ def _cmd_reproduce(args) -> int:
 
     _output_folder(args.out)
     records = reproduce(args.out, horizon=args.horizon, variant=args.variant, start=args.start, jobs=args.jobs,
-                        engine=args.engine)
+                        engine=args.engine, every=PROGRESS_EVERY)
     print(f"\nwrote {args.out}/table3.csv, table2.csv, summary.json, fig4.png … fig9.png, runs/")
     return 0 if all(r.results.completed for r in records if r.controller == "proposed") else 1
 
 
+class _SweepLines:
+    """A sweep's progress on stderr: a line after each finished run and, while runs go on, one
+    every few seconds (:meth:`beat`) with the runs going and how far they are, which the
+    workers write on ``board``; rewritten in place on a terminal, a line each elsewhere."""
+
+    def __init__(self, board, stream=None) -> None:
+        self.board = board
+        self.stream = stream or sys.stderr
+        self.failed = 0
+        self.tty = self.stream.isatty()
+        self.open = False  # a line written on a terminal without its end
+
+    def __call__(self, event) -> None:
+        row = event.row
+        self.board.finish((row["draw"], row["controller"]), row.get("final_time"))
+        self.failed = event.failed
+        self.show()
+
+    def beat(self) -> None:
+        self.show()
+
+    def show(self) -> None:
+        board = self.board
+        text = f"sweep {board.stamp()} {board.status()}" + (f"; {self.failed} not completed" if self.failed else "")
+        done = board.finished == len(board.keys)
+        if self.tty:
+            print(f"\r{text}\033[K", end="\n" if done else "", file=self.stream, flush=True)
+            self.open = not done
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def close(self) -> None:
+        """End a line left open on a terminal (a sweep stopped before its last run)."""
+        if self.open:
+            print(file=self.stream, flush=True)
+            self.open = False
+
+    def note(self, line: str) -> None:
+        """A line of its own (the start, a compile step), after any line left open."""
+        self.close()
+        print(line, file=self.stream, flush=True)
+
+
+def _note(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _sweep_board(args):
+    """The board of a sweep's runs, those a resumed table has already marked finished."""
+    from .progress import RunBoard
+    from .scenario import load_scenario
+    from .sweep import CSV_NAME, read_csv
+
+    scenario = load_scenario(args.scenario)
+    horizon = args.horizon if args.horizon is not None else scenario.simulation.horizon
+    controllers = scenario.sweep.controllers
+    workers = args.workers or os.cpu_count() or 1  # (a Dask cluster's: unknown, taken as this machine's)
+    board = RunBoard([((d, c), f"draw {d} {c}", horizon) for d in range(args.runs) for c in controllers],
+                     workers=min(workers, max(args.runs * len(controllers), 1)))
+    table = Path(args.out) / CSV_NAME
+    if args.resume and table.is_file():
+        for row in read_csv(table)[1]:
+            if (row["draw"], row["controller"]) in board:
+                board.finish((row["draw"], row["controller"]), 0.0)  # no work of this call: not in its rate
+    return board
+
+
 def _cmd_sweep(args) -> int:
-    from .sweep import progress_bar, sweep
+    from .progress import every
+    from .sweep import sweep
 
     if args.runs < 0:
         raise RledError(f"--runs {args.runs}: give the number of draws (0 or more).")
@@ -171,9 +275,21 @@ def _cmd_sweep(args) -> int:
         raise RledError(f"--seed {args.seed}: give a seed of 0 or more.")
     if args.workers is not None and args.workers < 1:
         raise RledError(f"--workers {args.workers}: give 1 or more processes (or leave it out: every core).")
-    result = sweep(args.scenario, args.runs, args.seed, horizon=args.horizon, out=args.out, workers=args.workers,
-                   scheduler=args.scheduler, resume=args.resume, progress=None if args.quiet else progress_bar,
-                   engine=args.engine, log=lambda line: print(f"rled-redundant: {line}", file=sys.stderr))
+    lines = None if args.quiet else _SweepLines(_sweep_board(args))
+    if lines is not None:
+        runs, horizon = len(lines.board.keys), lines.board.horizons[0] if lines.board.keys else 0.0
+        where = args.scheduler or f"{args.workers or os.cpu_count() or 1} local process(es)"
+        lines.note(f"sweep: {args.runs} draw{'' if args.runs == 1 else 's'} × {runs // max(args.runs, 1)} controllers "
+                   f"= {runs} runs of {horizon:g} s on {where}; a line every {PROGRESS_EVERY:g} s and one per "
+                   "finished run")
+    with contextlib.ExitStack() as stack:
+        if lines is not None:  # made active before the pool forks: its workers write on it
+            stack.enter_context(lines.board.active())
+            stack.callback(lines.close)
+            stack.enter_context(every(PROGRESS_EVERY, lines.beat))
+        result = sweep(args.scenario, args.runs, args.seed, horizon=args.horizon, out=args.out, workers=args.workers,
+                       scheduler=args.scheduler, resume=args.resume, progress=lines, engine=args.engine,
+                       log=lambda line: (lines.note if lines else _note)(f"rled-redundant: {line}"))
     for controller, (completed, total) in result.survival().items():
         print(f"{controller}: {completed}/{total} runs completed")
     print(f"ran {result.ran} runs ({result.engine} engine) in {result.wall_time:.1f} s; wrote "
@@ -220,74 +336,134 @@ def _cmd_scenarios(args) -> int:
     return 0
 
 
+_ENGINES = ["auto", "interpreted", "compiled"]
+_ENGINE_HELP = ("auto: the compiled form of the configuration if it is ready, else the interpreted path (and the "
+                "compiled form made in the background for the next runs); interpreted: plain Python and NumPy, "
+                "nothing to compile; compiled: the compiled form, which 'rled-redundant compile' makes "
+                "(default: %(default)s)")
+_VARIANT_HELP = ("reproduction: scenarios/paper.toml, the paper with its two documented departures (a "
+                 "command-filtered current feedforward, floors on δ and δ₁); literal: the laws exactly as printed, "
+                 "which diverge within 3 s, the run then saying why (default: {default})")
+_START_HELP = ("on_path: on the desired path z_d(0), moving with it, the motors carrying I_d(0); rest_on_path: on "
+               "z_d(0) at rest; rest_offset: at rest 5 cm off the path (default: {default})")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rled-redundant", description=DESCRIPTION)
-    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error (for a bug report)")
     sub = parser.add_subparsers(dest="command", required=True)
-    engines = ["auto", "interpreted", "compiled"]
-    engine_help = ("auto: the compiled form if ready, else interpreted (and the compiled form made in the "
-                   "background); interpreted: plain Python, no compiler; compiled: the compiled form, which "
-                   "`rled-redundant compile` makes (default: %(default)s)")
-    variant_help = ("reproduction: scenarios/paper.toml, the paper with its two documented departures; literal: "
-                    "the laws as printed (no δ floors, no current feedforward), which diverge (default: %(default)s)")
-    start_help = ("on_path: on z_d(0), moving with it, drives at I_d(0); rest_on_path: on z_d(0) at rest; "
-                  "rest_offset: at rest 5 cm off the path (default: %(default)s)")
 
-    p = sub.add_parser("reproduce", help="run the paper's three cases for both controllers; tables and figures",
-                       description="Reproduce section 7 of the paper: the cases g1, g2, g3 for the proposed controller "
-                                   "and the torque-level baseline, Tables 2 and 3 beside the paper's, Figures 4–9.")
+    p = sub.add_parser(
+        "reproduce", help="run the paper's three cases for both controllers; tables and figures",
+        description="Reproduce section 7 of the paper: the cases g1, g2, g3 for the proposed controller and the "
+                    "torque-level baseline (and the baseline on the torque-driven arm it was designed for): nine "
+                    "runs of 20 s, 20–90 s each on the interpreted path. Prints a progress line every few seconds, "
+                    "a line per finished run, then Tables 2 and 3 beside the paper's; writes table2.csv, "
+                    "table3.csv, summary.json, Figures 4–9 and every run's results in --out.")
     p.add_argument("--out", default="out/reproduction", help="output folder (default: %(default)s)")
-    p.add_argument("--horizon", type=float, default=None, help="final time [s] (default: the scenario's 20 s)")
-    p.add_argument("--variant", default="reproduction", choices=["reproduction", "literal"], help=variant_help)
-    p.add_argument("--start", default="on_path", choices=["on_path", "rest_offset", "rest_on_path"], help=start_help)
-    p.add_argument("--jobs", type=int, default=None, help="parallel processes (default: every core)")
-    p.add_argument("--engine", default="auto", choices=engines, help=engine_help)
+    p.add_argument("--horizon", type=float, default=None, help="final time of every run [s] (default: the "
+                                                                 "scenario's 20 s)")
+    p.add_argument("--variant", default="reproduction", choices=["reproduction", "literal"],
+                   help=_VARIANT_HELP.format(default="%(default)s"))
+    p.add_argument("--start", default="on_path", choices=["on_path", "rest_offset", "rest_on_path"],
+                   help=_START_HELP.format(default="%(default)s"))
+    p.add_argument("--jobs", type=int, default=None, help="parallel processes (default: one per core, at most 9)")
+    p.add_argument("--engine", default="auto", choices=_ENGINES,
+                   help="the engine of every run: auto takes the compiled path when the compiled forms of all "
+                        "nine runs are ready ('rled-redundant compile' makes them), else the interpreted path; "
+                        "interpreted: plain Python and NumPy; compiled: the compiled forms (default: %(default)s)")
     p.set_defaults(func=_cmd_reproduce)
 
-    p = sub.add_parser("run", help="run one scenario (a TOML file or a shipped name) and save its results",
-                       description="Run one scenario and save its results (.npz) in --out, named after the scenario.")
+    p = sub.add_parser(
+        "run", help="run one scenario (a TOML file or a shipped name) and save its results",
+        description="Run one scenario (a TOML file, or a shipped name: see 'rled-redundant scenarios') and save its "
+                    "results in --out as <scenario name>.npz. Prints a progress bar, then a summary: how the run "
+                    "ended (and why, when it diverged for a known reason), L²[e] per task coordinate in mm, with "
+                    "and without the first second, peak currents and voltages, the wall time and the results "
+                    "file. Exit status 0 when the run completed, 1 when it stopped early, 2 on an error.")
     p.add_argument("scenario", nargs="?", default=None, help="scenario file or shipped name (default: paper)")
-    p.add_argument("--case", choices=["g1", "g2", "g3"], help="the paper's subtask case (paper scenario only; default g1)")
-    p.add_argument("--controller", choices=["proposed", "baseline"], help="the controller (default: the scenario's)")
-    p.add_argument("--variant", choices=["reproduction", "literal"], help=variant_help.replace("%(default)s", "reproduction"))
+    p.add_argument("--case", choices=["g1", "g2", "g3"],
+                   help="the paper's subtask case: g1 none, g2 manipulability, g3 eq. 49 (paper scenario only; "
+                        "default: g1)")
+    p.add_argument("--controller", choices=["proposed", "baseline", "cascade"],
+                   help="proposed: the paper's adaptive RLED controller; baseline: Rani & Kumar (2016), torque "
+                        "level; cascade: computed torque with PI current loops, what a drive maker would build "
+                        "(default: the scenario's)")
+    p.add_argument("--variant", choices=["reproduction", "literal"],
+                   help=_VARIANT_HELP.format(default="reproduction") + "; paper scenario only")
     p.add_argument("--start", choices=["on_path", "rest_offset", "rest_on_path"],
-                   help=start_help.replace("%(default)s", "the scenario's"))
+                   help=_START_HELP.format(default="the scenario's"))
     p.add_argument("--horizon", type=float, default=None, help="final time [s] (default: the scenario's)")
     p.add_argument("--dt", type=float, default=None, help="integration step [s] (default: the scenario's)")
     p.add_argument("--out", default="out", help="folder for the results file (default: %(default)s)")
     p.add_argument("--force", action="store_true", help="replace a results file of the same name")
-    p.add_argument("--engine", default="auto", choices=engines, help=engine_help)
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--quiet", action="store_true", help="no progress, no notes")
+    p.add_argument("--engine", default="auto", choices=_ENGINES, help=_ENGINE_HELP)
+    p.add_argument("--check-step", action="store_true",
+                   help="also rerun the first second at dt and dt/2 and put what halving the step changes in the "
+                        "verdict (default: off; the local error estimate is always in it)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON (SI units: m, A, V, s)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no notes; the summary only")
     p.set_defaults(func=_cmd_run)
 
-    p = sub.add_parser("sweep", help="Monte Carlo sweep: perturbed true plants, every controller on each draw")
-    p.add_argument("scenario", help="scenario file or shipped name (e.g. paper); ranges from its [sweep] section")
-    p.add_argument("--runs", type=int, required=True, help="number of draws")
+    from .tune import add_tune_arguments, tune_command
+
+    p = sub.add_parser(
+        "tune", help="size gains and step for an arm: write a scenario that extends the input, checked by a run",
+        description="Choose K1, alpha, the current loop's gains, the robust terms' floors, the motors (when sized "
+                    "from the URDF) and dt from the arm's inertia along its reference, friction and the motors' "
+                    "time constants, so that the closed loop's fastest modes fit the step; print each choice with "
+                    "its reason; check the result by a short run with its verdict (halving dt until it is valid "
+                    "and within --target); write a scenario file that extends the input. Exit status 0 when the "
+                    "check passed, 1 when it did not (the file then holds the best tried), 2 on an error.")
+    add_tune_arguments(p)
+    p.set_defaults(func=tune_command)
+
+    p = sub.add_parser(
+        "sweep", help="Monte Carlo sweep: perturbed true plants, every controller on each draw",
+        description="Draw --runs true plants around a scenario (masses, inertias, payload, motor constants, "
+                    "disturbances; the ranges in its [sweep] section), run every controller named there on each, "
+                    "and write sweep.csv (a row per run, appended as runs finish), sweep.parquet when pyarrow is "
+                    "installed, errors.png and sweep.json in --out. Prints a progress line after each run and every "
+                    "few seconds while runs go on.")
+    p.add_argument("scenario", help="scenario file or shipped name (e.g. paper); the ranges come from its [sweep] "
+                                    "section")
+    p.add_argument("--runs", type=int, required=True, help="number of draws (each run by every controller)")
     p.add_argument("--seed", type=int, required=True, help="seed: draw i depends on (seed, i) only")
     p.add_argument("--horizon", type=float, default=None, help="final time of every run [s] (default: the scenario's)")
     p.add_argument("--out", default="out/sweep", help="output folder (default: %(default)s)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on an existing Dask cluster (e.g. tcp://10.0.0.5:8786) instead of local processes")
-    p.add_argument("--workers", type=int, default=None, help="local processes (default: every core)")
+                   help="the address of an existing Dask scheduler (e.g. tcp://10.0.0.5:8786) to run on instead of "
+                        "local processes (default: local processes)")
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     p.add_argument("--resume", action="store_true", help="finish the table in --out, skipping the runs it has")
-    p.add_argument("--engine", default="auto", choices=engines,
-                   help="as for run; every row runs on the same engine (auto compiles first when that is faster)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--engine", default="auto", choices=_ENGINES,
+                   help="the engine of every row: auto compiles first when the runs would take longer "
+                        "interpreted than compiling takes, else runs interpreted; interpreted: plain Python and "
+                        "NumPy; compiled: compiled first if need be (default: %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_sweep)
 
-    p = sub.add_parser("compile", help="make the compiled forms of scenarios now, so that their runs take the "
-                                       "compiled path from the start")
-    p.add_argument("scenarios", nargs="*", help="scenario files or shipped names (default: the paper's three cases, "
-                                                "with the proposed controller and the baseline on both plants)")
+    p = sub.add_parser(
+        "compile", help="make the compiled forms of scenarios now, so that their runs take the compiled path",
+        description="Make the compiled forms of scenarios now (numba and a small C library over Pinocchio; the "
+                    "first about 1–2 minutes, the next faster), so that their runs take the compiled path from "
+                    "the start. Prints a line per scenario and the compiler's steps.")
+    p.add_argument("scenarios", nargs="*", default=None,
+                   help="scenario files or shipped names (default: what reproduce runs: the paper's three cases "
+                        "with the proposed controller and the baseline on both plants)")
     p.set_defaults(func=_cmd_compile)
 
-    p = sub.add_parser("scenarios", help="list the shipped scenarios, one line each")
+    p = sub.add_parser("scenarios", help="list the shipped scenarios, one line each",
+                       description="List the shipped scenarios, each with a line on its arm, task and redundancy; "
+                                   "run one with 'rled-redundant run NAME'.")
     p.set_defaults(func=_cmd_scenarios)
 
     from .replay import add_replay_arguments, replay_command
 
-    p = sub.add_parser("replay", help="replay a saved run in meshcat (browser), or export it as HTML")
+    p = sub.add_parser("replay", help="replay a saved run in meshcat (browser), or export it as HTML",
+                       description="Replay a saved run (a .npz of 'rled-redundant run') in the browser: the arm and "
+                                   "its desired and actual paths, live through meshcat or as one self-contained "
+                                   "HTML file (--html).")
     add_replay_arguments(p)
     p.set_defaults(func=replay_command)
     return parser
@@ -299,6 +475,9 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print("\nrled-redundant: interrupted (Ctrl-C).", file=sys.stderr)
+        return 130
+    except SweepInterrupted as exc:  # Ctrl-C in a sweep: one line with the --resume hint, exit 130 as any Ctrl-C
+        print(f"\nrled-redundant: {exc}", file=sys.stderr)
         return 130
     except RledError as exc:
         if args.debug:

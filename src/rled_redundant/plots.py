@@ -1,20 +1,36 @@
 """Figures from :class:`~rled_redundant.results.Results`; each function returns a figure
 (never shows it). The paper's Figures 4–6 are :func:`tracking_figure`, 7–9
-:func:`actuator_figure`."""
+:func:`actuator_figure`.
+
+What a run's figure shows is read from the run's own configuration (the reference, the task,
+the controller), so that its labels hold for any scenario. Two things would otherwise hide
+what a figure is for: a run that diverges (its path leaves the plot's scale by orders of
+magnitude) never sets the limits of the path panel, and a start-up transient (the paper's
+t = 0 voltage step of hundreds of volts) never flattens the rest of the signal: the axis is
+clipped to the range after it, and the clipped peak written on the axis.
+"""
 
 from __future__ import annotations
 
 from typing import Sequence
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from .results import Results  # noqa: E402
 
-__all__ = ["tracking_figure", "actuator_figure", "comparison_figure"]
+__all__ = ["tracking_figure", "actuator_figure", "comparison_figure", "START_UP"]
+
+#: [s] the start-up a transient may take before an axis is clipped to what follows it
+START_UP = 1.0
+#: clip an axis when the start-up's peak exceeds the later peak by more than this factor
+_CLIP_RATIO = 2.0
+_MARGIN = 0.08  # of a panel's data range, on each side
 
 
 def _title(results: Results, label: str) -> str:
@@ -22,45 +38,134 @@ def _title(results: Results, label: str) -> str:
     return f"{label}{status}"
 
 
+def _scenario(results: Results) -> dict:
+    return results.config.get("scenario", {}) or {}
+
+
+def _reference_label(results: Results) -> str:
+    """What the desired path is, from the run's reference (eq. 46 only for the paper's form)."""
+    ref = _scenario(results).get("reference", {}) or {}
+    kind = ref.get("kind")
+    if kind == "sinusoid":
+        return "desired $z_d$ (eq. 46)"
+    if kind == "circle":
+        radius, frequency = ref.get("radius"), ref.get("frequency")
+        if radius is not None and frequency is not None:
+            return f"desired $z_d$ (circle, r = {float(radius):g} m, {float(frequency):g} Hz)"
+        return "desired $z_d$ (circle)"
+    return "desired $z_d$"
+
+
+def _controller_label(results: Results) -> str:
+    kind = (results.config.get("controller", {}) or {}).get("kind") or (
+        _scenario(results).get("controller", {}) or {}).get("kind", "")
+    if kind == "baseline":
+        plant = (_scenario(results).get("controller", {}) or {}).get("baseline_plant")
+        return "baseline (Rani & Kumar)" + (", torque-driven arm" if plant == "torque" else "")
+    return str(kind or "run")
+
+
+def _task(results: Results) -> str:
+    return str((_scenario(results).get("robot", {}) or {}).get("task", "planar"))
+
+
+def _plane(z_d: np.ndarray) -> tuple[int, int]:
+    """The two position coordinates the desired path spans most (x–y for a planar task)."""
+    k = min(z_d.shape[1], 3)
+    if k <= 2:
+        return 0, 1
+    spread = np.ptp(z_d[:, :k], axis=0)
+    return tuple(sorted(np.argsort(spread)[-2:].tolist()))  # type: ignore[return-value]
+
+
+def _limits(*arrays: np.ndarray) -> tuple[float, float]:
+    """The range of the finite values of ``arrays``, widened by a margin (never empty)."""
+    values = np.concatenate([a[np.isfinite(a)] for a in arrays])
+    lo, hi = float(values.min()), float(values.max())
+    pad = _MARGIN * (hi - lo) if hi > lo else max(abs(hi), 1e-3) * _MARGIN
+    return lo - pad, hi + pad
+
+
 def tracking_figure(results: Results, label: str = "", baseline: Results | None = None) -> Figure:
-    """(a) trajectory tracking, (b) task-space error e(t), (c) subtask error e_N(t)."""
+    """(a) trajectory tracking, (b) task-space error e(t), (c) subtask error e_N(t).
+
+    The limits of (a) come from the desired path and ``results``; ``baseline`` (another run on
+    the same reference, e.g. one that diverges) is drawn clipped to them."""
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     ax = axes[0]
     z, zd = results["z"], results["z_d"]
-    ax.plot(zd[:, 0], zd[:, 1], "k--", lw=1.2, label="desired $z_d$ (eq. 46)")
-    ax.plot(z[:, 0], z[:, 1], "C0", lw=1.0, label="proposed")
+    i, j = _plane(zd)
+    names = "xyz"
+    ax.plot(zd[:, i], zd[:, j], "k--", lw=1.2, label=_reference_label(results))
+    ax.plot(z[:, i], z[:, j], "C0", lw=1.0, label=_controller_label(results))
+    xlim, ylim = _limits(zd[:, i], z[:, i]), _limits(zd[:, j], z[:, j])
     if baseline is not None:
-        ax.plot(baseline["z"][:, 0], baseline["z"][:, 1], "C3", lw=0.8, alpha=0.7, label="baseline (Rani & Kumar)")
-    ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title("(a) trajectory tracking"), ax.legend(fontsize=8)
+        bz = baseline["z"]
+        leaves = bool(np.any((bz[:, i] < xlim[0]) | (bz[:, i] > xlim[1]) | (bz[:, j] < ylim[0]) | (bz[:, j] > ylim[1])))
+        ax.plot(bz[:, i], bz[:, j], "C3", lw=0.8, alpha=0.7,
+                label=_controller_label(baseline) + (" (clipped)" if leaves else ""))
+    ax.set_xlim(*xlim), ax.set_ylim(*ylim)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel(f"{names[i]} [m]"), ax.set_ylabel(f"{names[j]} [m]")
+    ax.set_title("(a) trajectory tracking")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)  # off the path
     ax = axes[1]
     e = results["e"]
-    for i in range(e.shape[1]):
-        ax.plot(results.t, e[:, i], lw=1.0, label=f"$e_{i + 1}$")
-    ax.set_xlabel("t [s]"), ax.set_ylabel("e [m]"), ax.set_title("(b) task-space tracking error"), ax.legend(fontsize=8)
+    for k in range(e.shape[1]):
+        ax.plot(results.t, e[:, k], lw=1.0, label=f"$e_{{{k + 1}}}$")
+    unit = "e [m; rad for $e_4$–$e_6$]" if _task(results) == "pose" else "e [m]"
+    ax.set_xlabel("t [s]"), ax.set_ylabel(unit), ax.set_title("(b) task-space tracking error"), ax.legend(fontsize=8)
     ax = axes[2]
     eN = results["e_N"]
-    for i in range(eN.shape[1]):
-        ax.plot(results.t, eN[:, i], lw=1.0, label=f"$e_{{N,{i + 1}}}$")
-    ax.set_xlabel("t [s]"), ax.set_ylabel("$e_N$ [rad/s]"), ax.set_title("(c) subtask tracking error"), ax.legend(fontsize=8)
+    for k in range(eN.shape[1]):
+        ax.plot(results.t, eN[:, k], lw=1.0, label=f"$e_{{N,{k + 1}}}$")
+    ax.set_xlabel("t [s]"), ax.set_ylabel("$e_N$ [rad/s]"), ax.set_title("(c) subtask tracking error")
+    if eN.shape[1] <= 8:
+        ax.legend(fontsize=8)
     fig.suptitle(_title(results, label))
     fig.tight_layout()
     return fig
 
 
+def _clip_start_up(ax: Axes, t: np.ndarray, values: np.ndarray, unit: str) -> bool:
+    """Clip ``ax`` to the range of ``values`` after :data:`START_UP` when the start-up's peak
+    would flatten it, and write the clipped peak on the axis; whether it clipped."""
+    later = t >= START_UP
+    if later.sum() < 2 or not np.all(np.isfinite(values[later])):
+        return False
+    peak_later = float(np.max(np.abs(values[later])))
+    k = np.unravel_index(np.argmax(np.abs(values)), values.shape)
+    peak = float(np.abs(values[k]))
+    if not (peak_later > 0 and peak > _CLIP_RATIO * peak_later):
+        return False
+    lo, hi = float(values[later].min()), float(values[later].max())
+    pad = _MARGIN * (hi - lo) if hi > lo else _MARGIN * peak_later
+    ax.set_ylim(lo - pad, hi + pad)
+    ax.text(0.98, 0.97, f"clipped: the start-up peaks at {values[k]:+.0f} {unit} (t = {t[k[0]]:.3f} s)",
+            transform=ax.transAxes, ha="right", va="top", fontsize=8,
+            bbox={"boxstyle": "round", "fc": "white", "ec": "0.6", "alpha": 0.9})
+    return True
+
+
 def actuator_figure(results: Results, label: str = "") -> Figure:
-    """(a) armature currents I(t) (with I_d dashed), (b) joint torques τ, (c) voltages U(t)."""
+    """(a) armature currents I(t) (with I_d dashed), (b) joint torques τ, (c) voltages U(t).
+
+    A panel whose first second peaks far above the rest (the t = 0 voltage step) is clipped
+    to the range after it, the clipped peak written on the axis."""
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     t = results.t
-    for i in range(results["I"].shape[1]):
-        axes[0].plot(t, results["I"][:, i], f"C{i}", lw=1.0, label=f"$I_{i + 1}$")
+    for k in range(results["I"].shape[1]):
+        axes[0].plot(t, results["I"][:, k], f"C{k}", lw=1.0, label=f"$I_{{{k + 1}}}$")
         if "I_d" in results:
-            axes[0].plot(t, results["I_d"][:, i], f"C{i}--", lw=0.7)
-        axes[1].plot(t, results["tau"][:, i], f"C{i}", lw=1.0, label=f"$\\tau_{i + 1}$")
-        axes[2].plot(t, results["U"][:, i], f"C{i}", lw=1.0, label=f"$U_{i + 1}$")
-    for ax, title, unit in zip(axes, ("(a) armature current I(t) (dashed: $I_d$)", "(b) control torque input",
-                                      "(c) input voltage U(t)"), ("I [A]", "τ [N·m]", "U [V]")):
-        ax.set_xlabel("t [s]"), ax.set_ylabel(unit), ax.set_title(title), ax.legend(fontsize=8)
+            axes[0].plot(t, results["I_d"][:, k], f"C{k}--", lw=0.7)
+        axes[1].plot(t, results["tau"][:, k], f"C{k}", lw=1.0, label=f"$\\tau_{{{k + 1}}}$")
+        axes[2].plot(t, results["U"][:, k], f"C{k}", lw=1.0, label=f"$U_{{{k + 1}}}$")
+    panels = zip(axes, ("(a) armature current I(t) (dashed: $I_d$)", "(b) control torque input",
+                        "(c) input voltage U(t)"), ("I [A]", "τ [N·m]", "U [V]"), ("I", "tau", "U"), ("A", "N·m", "V"))
+    for ax, title, ylabel, name, unit in panels:
+        ax.set_xlabel("t [s]"), ax.set_ylabel(ylabel), ax.set_title(title), ax.legend(fontsize=8, loc="lower right")
+        values = results[name] if name != "I" or "I_d" not in results else np.hstack([results["I"], results["I_d"]])
+        _clip_start_up(ax, t, values, unit)
     fig.suptitle(_title(results, label))
     fig.tight_layout()
     return fig
@@ -68,8 +173,6 @@ def actuator_figure(results: Results, label: str = "") -> Figure:
 
 def comparison_figure(runs: Sequence[tuple[str, Results]], signal: str = "e") -> Figure:
     """‖signal‖ over time for several runs on one log axis."""
-    import numpy as np
-
     fig, ax = plt.subplots(figsize=(8, 4))
     for label, res in runs:
         ax.semilogy(res.t, np.linalg.norm(res[signal], axis=1) + 1e-12, lw=1.0, label=label)

@@ -5,18 +5,23 @@ from __future__ import annotations
 
 import csv
 import json
+import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from . import metrics
+from .progress import RunBoard, activate, ended, reporter
 from .results import COMPLETED, Results
 from .scenario import PAPER_CASES, Scenario, paper_scenario, run
 
 __all__ = ["PAPER_TABLE3", "PAPER_TABLE2", "reproduce", "RunRecord", "table3_rows", "table2_rows",
-           "format_table2", "format_table3", "write_outputs", "scenarios_for"]
+           "format_table2", "format_table3", "write_outputs", "scenarios_for", "stop_cause", "LITERAL_CAUSE"]
 
 #: Table 3: L²[e(1)], L²[e(2)] (eq. 50) for the proposed controller and Rani & Kumar 2016 [m].
 PAPER_TABLE3 = {
@@ -31,6 +36,8 @@ PAPER_TABLE2 = {
     "g3": {"current": (5.7, 1.6, 2.2), "voltage": (75.0, 50.0, 40.0)},
 }
 CONTROLLERS = ("proposed", "baseline")
+#: [s] between two progress lines of a reproduction
+PROGRESS_EVERY = 5.0
 #: The baseline also runs on the torque-driven arm it was designed for: what ignoring the motors costs.
 TORQUE_PLANT_BASELINE = "baseline_torque"
 
@@ -46,9 +53,17 @@ class RunRecord:
         return {"case": self.case, "controller": self.controller, **metrics.summary(self.results)}
 
 
-def _one(args) -> tuple[str, str, Results]:
+def _label(case: str, controller: str) -> str:
+    return f"{case} {'baseline (torque-driven arm)' if controller == TORQUE_PLANT_BASELINE else controller}"
+
+
+def _one(args, progress: Callable[[float], None] | None = None) -> tuple[str, str, Results]:
     case, controller, scenario, engine = args
-    return case, controller, run(scenario, engine=engine)
+    if progress is None:  # in a pool worker: report to the board the pool's initializer made active
+        progress = reporter((case, controller))
+    results = run(scenario, engine=engine, progress=progress)
+    ended((case, controller), results.final_time)
+    return case, controller, results
 
 
 def scenarios_for(horizon: float | None = None, *, variant: str = "reproduction", start: str = "on_path",
@@ -79,10 +94,23 @@ def _engine(todo, engine: str) -> str:
     return "compiled" if ready else "interpreted"
 
 
+def _print_now(line: str) -> None:
+    print(line, flush=True)
+
+
 def reproduce(out_dir: str | Path, *, horizon: float | None = None, variant: str = "reproduction",
               start: str = "on_path", jobs: int | None = None, engine: str = "auto",
-              progress: Callable[[str], None] | None = print) -> list[RunRecord]:
-    """Run every case and controller, write tables, figures, summary and results files."""
+              progress: Callable[[str], None] | None = _print_now,
+              every: float = PROGRESS_EVERY) -> list[RunRecord]:
+    """Run every case and controller, write tables, figures, summary and results files.
+
+    ``progress`` gets every line to show (default: printed at once, even to a pipe; None:
+    quiet): a line for the whole batch every ``every`` seconds (the runs going, how far in
+    simulated time, about how long the rest takes), one per finished run, then the tables. The
+    workers report to this process, which alone prints."""
+    say = progress or (lambda _msg: None)
+    say(f"preparing the reproduction ({variant}, start {start}): the paper's 3 cases for both controllers, and the "
+        "baseline on the torque-driven arm" + ("; choosing the engine" if engine == "auto" else ""))
     out = Path(out_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     todo = scenarios_for(horizon, variant=variant, start=start)
@@ -90,20 +118,53 @@ def reproduce(out_dir: str | Path, *, horizon: float | None = None, variant: str
     engine = _engine(todo, engine)
     todo = [(*item, engine) for item in todo]
     jobs = jobs or min(len(todo), os.cpu_count() or 1)
-    records: list[RunRecord] = []
-    say = progress or (lambda _msg: None)
-    say(f"running {len(todo)} simulations ({variant}, start {start}, {engine} engine) on {jobs} process(es); "
-        f"each line below is a finished run…")
+    context = multiprocessing.get_context()
+    board = RunBoard([((c, k), _label(c, k), s.simulation.horizon) for c, k, s, _ in todo], workers=jobs,
+                     context=context)
+    say(f"running {len(todo)} simulations ({variant}, start {start}, {engine} engine) on {jobs} process(es): "
+        f"a line every {every:g} s while they run, and one per finished run")
+    found: dict[int, RunRecord] = {}
+    last = time.perf_counter()
+
+    def finished(k: int, case: str, controller: str, res: Results) -> None:
+        nonlocal last
+        board.finish((case, controller), res.final_time)
+        found[k] = _save(out, case, controller, res)
+        say(_finished_line(board, len(found), found[k]))
+        last = time.perf_counter()
+
+    def tick() -> None:
+        nonlocal last
+        now = time.perf_counter()
+        if now - last >= every:
+            say(board.line(now))
+            last = now
+
     if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for done, (case, controller, res) in enumerate(pool.map(_one, todo), start=1):
-                records.append(_save(out, case, controller, res))
-                say(_progress_line(done, len(todo), records[-1]))
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=activate,
+                                 initargs=(board,)) as pool:
+            pending = {pool.submit(_one, item): k for k, item in enumerate(todo)}
+            try:
+                while pending:
+                    done, _ = wait(pending, timeout=min(every, 0.5), return_when=FIRST_COMPLETED)
+                    for fut in sorted(done, key=pending.get):
+                        finished(pending.pop(fut), *fut.result())
+                    tick()
+            except KeyboardInterrupt:  # the running runs end with the workers' Ctrl-C; start no other
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
     else:
-        for done, item in enumerate(todo, start=1):
-            case, controller, res = _one(item)
-            records.append(_save(out, case, controller, res))
-            say(_progress_line(done, len(todo), records[-1]))
+        for k, item in enumerate(todo):
+            key = item[:2]
+            board.start(key)
+
+            def report(fraction: float, key=key) -> None:
+                board.report(key, fraction)
+                tick()
+
+            finished(k, *_one(item, report))
+    records = [found[k] for k in sorted(found)]
+    say(f"{board.stamp()} writing the tables, Figures 4–9 and summary.json to {out}")
     write_outputs(out, records)
     say("")
     say(format_table3(records))
@@ -112,10 +173,11 @@ def reproduce(out_dir: str | Path, *, horizon: float | None = None, variant: str
     return records
 
 
-def _progress_line(done, total, rec: RunRecord) -> str:
+def _finished_line(board: RunBoard, collected: int, rec: RunRecord) -> str:
     s = rec.summary()
     l2 = ", ".join(f"{x:.4f}" for x in s["l2_e"])
-    return f"[{done}/{total}] {rec.case} {rec.controller:8s} L²[e] = ({l2}) m  {s['status']}  ({s['wall_time']:.1f} s)"
+    return (f"{board.stamp()} [{collected}/{len(board.keys)}] "
+            f"{_label(rec.case, rec.controller)}: L²[e] = ({l2}) m, {s['status']} ({s['wall_time']:.1f} s)")
 
 
 def _save(out: Path, case: str, controller: str, res: Results) -> RunRecord:
@@ -178,13 +240,15 @@ def write_outputs(out: Path, records: list[RunRecord]) -> None:
 
     _write_csv(out / "table3.csv", table3_rows(records))
     _write_csv(out / "table2.csv", table2_rows(records))
-    (out / "summary.json").write_text(json.dumps([r.summary() for r in records if r.controller in CONTROLLERS], indent=2))
+    summary = [r.summary() for r in records if r.controller in CONTROLLERS]
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
     by = {(r.case, r.controller): r.results for r in records}
     for k, case in enumerate(PAPER_CASES):
         prop = by.get((case, "proposed"))
         if prop is None:
             continue
-        fig = tracking_figure(prop, f"Figure {4 + k}: proposed controller, case {case}", baseline=by.get((case, "baseline")))
+        fig = tracking_figure(prop, f"Figure {4 + k}: proposed controller, case {case}",
+                              baseline=by.get((case, "baseline")))
         fig.savefig(out / f"fig{4 + k}.png", dpi=110)
         plt.close(fig)
         fig = actuator_figure(prop, f"Figure {7 + k}: proposed controller, case {case}")
@@ -192,48 +256,132 @@ def write_outputs(out: Path, records: list[RunRecord]) -> None:
         plt.close(fig)
 
 
+def _grid(header: list[str], rows: list[list[str]]) -> list[str]:
+    """A text table whose column separators line up: every cell padded to its column's width."""
+    widths = [max(len(r[j]) for r in [header, *rows]) for j in range(len(header))]
+
+    def line(cells: list[str]) -> str:
+        return " | ".join(c.ljust(w) for c, w in zip(cells, widths)).rstrip()
+
+    return [line(header), "-|-".join("-" * w for w in widths), *map(line, rows)]
+
+
+def stop_cause(case: str, controller: str, variant: str = "reproduction") -> str:
+    """Why a run of the reproduction ends before its horizon, in one sentence (the findings of
+    docs/paper-fidelity.md)."""
+    if controller == "baseline":
+        return ("the torque-level baseline ignores the motors: it sends the voltage U = R̂ τ/K̂_m + k̂_v q̇ of the "
+                "torque it wants, which through L = 5 H (τ_e = L/R = 5 s) comes far too late; its L²[e] is over "
+                "the part it ran, so its ratio to the proposed controller is a lower bound")
+    if controller == TORQUE_PLANT_BASELINE:
+        return ("a limit of the integrator, not of the law: RK4 at dt = 1 ms against the K₁ = 100 loop's "
+                "1 250–2 300 rad/s modes, near the manipulability maximum (at dt = 0.5 ms the g2 run completes)")
+    if variant == "literal":
+        return LITERAL_CAUSE
+    return "not expected of the reproduction: see the run's results file and docs/paper-fidelity.md"
+
+
+#: Why the paper's laws as printed (``--variant literal``) diverge, in one sentence
+#: (docs/paper-fidelity.md, "Departures").
+LITERAL_CAUSE = ("with the laws as printed, the current loop alone (K_d1 = 0.5 against L = 5 H, a time constant "
+                 "of about 3 s) cannot follow I_d while the outer loop with K₁ = 100 has modes at 1 250–2 300 rad/s, "
+                 "and the RBF networks carry nothing (their output stays below 1e-28), so the adaptive bounds grow "
+                 "until a current or a speed limit ends the run; the reproduction's two departures (a command-"
+                 "filtered current feedforward, floors on δ and δ₁) are in docs/paper-fidelity.md, \"Departures\"")
+
+
+def _variant(records: list[RunRecord]) -> str:
+    names = {str(r.results.config.get("scenario", {}).get("name", "")) for r in records}
+    return "literal" if any(n.endswith("-literal") for n in names) else "reproduction"
+
+
 def format_table3(records: list[RunRecord]) -> str:
-    lines = ["Table 3: L2[e] (eq. 50) [m], ours vs paper",
-             f"{'case':5s} {'proposed e1':>23s} {'baseline e1':>23s} {'proposed e2':>23s} {'baseline e2':>23s}"]
-    stopped = {}  # (case, controller) → status of the runs that ended before the horizon
+    """Table 3 beside the paper's, in the README's column order, with a footnote for each run
+    that stopped before its horizon (where, and why)."""
+    variant = _variant(records)
+    stopped: list[tuple[str, str, str]] = []  # (case, controller, status) of the runs that ended early
 
-    def mark(row, ctrl, status_key):
-        status = row[status_key]
-        if status is None or status == COMPLETED:
-            return ""
-        stopped[(row["case"], ctrl)] = status
-        return "*"
+    def cell(row: dict, ctrl: str, i: int) -> str:
+        ours, status = row[f"{ctrl}_e{i}_ours"], row[f"{ctrl}_status"]
+        star = "" if status is None or status == COMPLETED else "*"
+        if star and i == 1:
+            stopped.append((row["case"], ctrl, status))
+        return f"{'—' if ours is None else f'{ours:.4f}'}{star} ({row[f'{ctrl}_e{i}_paper']:.4f})"
 
-    for row in table3_rows(records):
-        cells = []
-        for i in (1, 2):
-            for ctrl in CONTROLLERS:
-                ours = row[f"{ctrl}_e{i}_ours"]
-                star = mark(row, ctrl, f"{ctrl}_status")
-                cells.append(f"{'—' if ours is None else f'{ours:.4f}{star}':>10s} (paper {row[f'{ctrl}_e{i}_paper']:.4f})")
-        lines.append(f"{row['case']:5s} {cells[0]:>23s} {cells[1]:>23s} {cells[2]:>23s} {cells[3]:>23s}")
-    torque = [row for row in table3_rows(records) if row["baseline_torque_plant_e1_ours"] is not None]
+    rows = table3_rows(records)
+    body = [[row["case"], *(cell(row, ctrl, i) for ctrl in CONTROLLERS for i in (1, 2))] for row in rows]
+    lines = ["Table 3: L²[e] of eq. 50 over the whole run [m], ours (paper)",
+             *_grid(["case", "proposed e(1)", "proposed e(2)", "baseline e(1)", "baseline e(2)"], body)]
+    torque = [row for row in rows if row["baseline_torque_plant_e1_ours"] is not None]
     if torque:
-        lines.append("baseline on the torque-driven arm it was designed for (no motors): " + "; ".join(
-            f"{row['case']} ({row['baseline_torque_plant_e1_ours']:.4f}, {row['baseline_torque_plant_e2_ours']:.4f})"
-            f"{mark(row, TORQUE_PLANT_BASELINE, 'baseline_torque_plant_status')}"
-            for row in torque))
-    for (case, ctrl), status in stopped.items():
-        lines.append(f"* {case} {ctrl}: {status} (L2[e] over the part it ran)")
+        parts = []
+        for row in torque:
+            status = row["baseline_torque_plant_status"]
+            star = "" if status is None or status == COMPLETED else "*"
+            if star:
+                stopped.append((row["case"], TORQUE_PLANT_BASELINE, status))
+            parts.append(f"{row['case']} ({row['baseline_torque_plant_e1_ours']:.4f}, "
+                         f"{row['baseline_torque_plant_e2_ours']:.4f}){star}")
+        lines.append("The baseline on the torque-driven arm it was designed for (no motors): " + "; ".join(parts))
+    causes: dict[str, list[str]] = {}  # why → the runs it ended
+    for case, ctrl, status in stopped:
+        lines.append(f"* {_label(case, ctrl)}: {status}")
+        causes.setdefault(stop_cause(case, ctrl, variant), []).append(_label(case, ctrl))
+    for cause, runs in causes.items():
+        lines.append(f"  why ({', '.join(runs)}): {cause}.")
     return "\n".join(lines)
+
+
+def _spread(values: list[float], digits: int = 0) -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo:.{digits}f}" if round(lo, digits) == round(hi, digits) else f"{lo:.{digits}f}–{hi:.{digits}f}"
 
 
 def format_table2(records: list[RunRecord]) -> str:
-    lines = ["Table 2: peak |I| [A] and |U| [V] of the proposed controller, ours (paper); "
-             "in brackets [ ] our peaks after the first second"]
-    header = "link " + "".join(f"{case + ' current':>24s}{case + ' voltage':>20s}" for case in PAPER_CASES)
-    lines.append(header)
-    for row in table2_rows(records):
-        cells = ""
+    """Table 2 beside the paper's, with a footnote for each difference from it (the t = 0
+    voltage step, the currents)."""
+    def number(value, digits):
+        return "—" if value is None else f"{value:.{digits}f}"
+
+    rows = table2_rows(records)
+    body = []
+    for row in rows:
+        cells = [str(row["link"])]
         for case in PAPER_CASES:
-            c, v = row[f"{case}_current_ours"], row[f"{case}_voltage_ours"]
-            cl, vl = row[f"{case}_current_after_1s_ours"], row[f"{case}_voltage_after_1s_ours"]
-            cells += f"{'—' if c is None else f'{c:.2f}':>7s} [{'—' if cl is None else f'{cl:.2f}'}] ({row[f'{case}_current_paper']:.1f})  "
-            cells += f"{'—' if v is None else f'{v:.0f}':>6s} [{'—' if vl is None else f'{vl:.0f}'}] ({row[f'{case}_voltage_paper']:.0f})  "
-        lines.append(f"{row['link']:<5d}{cells}")
+            cells.append(f"{number(row[f'{case}_current_ours'], 2)} [{number(row[f'{case}_current_after_1s_ours'], 2)}]"
+                         f" ({row[f'{case}_current_paper']:.1f})")
+            cells.append(f"{number(row[f'{case}_voltage_ours'], 0)} [{number(row[f'{case}_voltage_after_1s_ours'], 0)}]"
+                         f" ({row[f'{case}_voltage_paper']:.0f})")
+        body.append(cells)
+    notes = _table2_notes(records)
+    marks = {"I": "‡" if any(n.startswith("‡") for n in notes) else "",
+             "U": "†" if any(n.startswith("†") for n in notes) else ""}
+    header = ["link", *(f"{case} {what} [{unit}]{marks[what]}" for case in PAPER_CASES
+                        for what, unit in (("I", "A"), ("U", "V")))]
+    lines = ["Table 2: peak |I| and |U| of the proposed controller over the whole run, ours [after the first "
+             "second] (paper)", *_grid(header, body), *notes]
     return "\n".join(lines)
+
+
+def _table2_notes(records: list[RunRecord]) -> list[str]:
+    runs = [r for r in records if r.controller == "proposed" and "U" in r.results]
+    if not runs:
+        return []
+    notes = []
+    paper_u = [v for case in PAPER_CASES for v in PAPER_TABLE2[case]["voltage"]]
+    paper_i = [v for case in PAPER_CASES for v in PAPER_TABLE2[case]["current"]]
+    peaks = [max(metrics.peak(r.results, "U")) for r in runs]
+    late = [v for r in runs for v in metrics.peak(r.results, "U", 1.0)]
+    when = max(float(r.results.t[k]) for r in runs for k in np.argmax(np.abs(r.results["U"]), axis=0))
+    if when < 1.0:
+        after = (f"; after the first second our peaks are {_spread(late)} V" if late else
+                 "; these runs end before the first second is over")
+        notes.append(f"† The peak voltages ({_spread(peaks)} V, against the paper's {_spread(paper_u)} V) come from "
+                     "the t = 0 step: T_d(0) = (4, 1, 0) N·m steps in at t = 0, and building the current that rejects "
+                     f"it through L = 5 H takes hundreds of volts (every peak by t = {when:.3f} s){after}.")
+    currents = [v for r in runs for v in metrics.peak(r.results, "I")]
+    if currents and max(currents) < max(paper_i):
+        notes.append(f"‡ Our peak currents ({_spread(currents, 2)} A) are below the paper's ({_spread(paper_i, 1)} A): "
+                     "the paper gives neither its friction values nor the arm's inertia distribution "
+                     "(docs/paper-fidelity.md, \"Our Table 2\").")
+    return notes
