@@ -308,3 +308,17 @@ def test_table2_of_short_runs_says_the_first_second_is_not_over(reproduced):
     text = reproduced[2][reproduced[2].index("Table 2"):]
     step = next(line for line in text.splitlines() if line.startswith("† "))
     assert step.endswith("these runs end before the first second is over.")
+
+
+def test_table3_prints_each_runs_verdict_beside_it(reproduced):
+    """The verdict of every run (#15), from the saved results, under Table 3."""
+    code, out, text = reproduced
+    table = text[text.index("Table 3"):text.index("Table 2")]
+    assert "Verdicts (rled_redundant.verdict" in table
+    for case in ("g1", "g2", "g3"):
+        for ctrl in ("proposed", "baseline"):
+            level = Results.load(out / "runs" / f"{case}_{ctrl}.npz").verdict["level"]
+            line = next(line for line in table.splitlines() if line.startswith(f"  {case}: "))
+            assert f"{ctrl} {level}" in line
+    rows = read_csv(out / "table3.csv")
+    assert {row["proposed_verdict"] for row in rows} <= {"valid", "valid with warnings", "invalid", "diverged"}

@@ -201,6 +201,13 @@ def table3_rows(records: list[RunRecord]) -> list[dict]:
         bt = by.get((case, TORQUE_PLANT_BASELINE))
         for i in range(2):
             row[f"baseline_torque_plant_e{i + 1}_ours"] = None if bt is None else bt["l2_e"][i]
+        for ctrl in (*CONTROLLERS, TORQUE_PLANT_BASELINE):
+            rec = next((r for r in records if (r.case, r.controller) == (case, ctrl)), None)
+            verdict = None if rec is None else getattr(rec.results, "verdict", None)
+            name = "baseline_torque_plant" if ctrl == TORQUE_PLANT_BASELINE else ctrl
+            row[f"{name}_verdict"] = None if verdict is None else verdict["level"]
+            row[f"{name}_verdict_reasons"] = None if verdict is None else ";".join(
+                dict.fromkeys(r["code"] for r in verdict["reasons"]))
         row["proposed_status"] = None if p is None else p["status"]
         row["baseline_status"] = None if b is None else b["status"]
         row["baseline_torque_plant_status"] = None if bt is None else bt["status"]
@@ -323,6 +330,17 @@ def format_table3(records: list[RunRecord]) -> str:
             parts.append(f"{row['case']} ({row['baseline_torque_plant_e1_ours']:.4f}, "
                          f"{row['baseline_torque_plant_e2_ours']:.4f}){star}")
         lines.append("The baseline on the torque-driven arm it was designed for (no motors): " + "; ".join(parts))
+    judged = [(row["case"], ctrl, row.get(f"{key}_verdict"), row.get(f"{key}_verdict_reasons"))
+              for row in rows for ctrl, key in ((c, c) for c in CONTROLLERS)
+              if row.get(f"{key}_verdict") is not None]
+    if judged:
+        lines.append("Verdicts (rled_redundant.verdict: integration accuracy, drive limits, chattering, bound growth, "
+                     "whether the gains fit the step):")
+        for case in PAPER_CASES:
+            parts = [f"{ctrl} {level}" + (f" ({reasons.replace(';', ', ')})" if reasons else "")
+                     for c, ctrl, level, reasons in judged if c == case]
+            if parts:
+                lines.append(f"  {case}: " + "; ".join(parts))
     causes: dict[str, list[str]] = {}  # why → the runs it ended
     for case, ctrl, status in stopped:
         lines.append(f"* {_label(case, ctrl)}: {status}")

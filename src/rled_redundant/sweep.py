@@ -54,7 +54,7 @@ from .engine.simulate import simulate
 from .model import InertialPerturbation, RobotModel
 from .progress import reporter
 from .results import COMPLETED, INTERRUPTED
-from .scenario import Scenario, Setup, SweepSpec, build, load_scenario, scenario_from_dict
+from .scenario import Scenario, Setup, SweepSpec, build, judge_run, load_scenario, scenario_from_dict
 
 __all__ = ["Draw", "SweepError", "SweepInterrupted", "SweepProgress", "SweepResult", "draw", "build_draw",
            "run_draw", "sweep", "progress_bar", "read_csv", "error_figure", "CSV_NAME", "PARQUET_NAME", "PLOT_NAME",
@@ -65,7 +65,7 @@ PARQUET_NAME = "sweep.parquet"
 PLOT_NAME = "errors.png"
 METADATA_NAME = "sweep.json"
 MOTOR_CONSTANTS = ("inductance", "resistance", "torque_constant", "back_emf_constant")
-_TEXT_COLUMNS = ("controller", "status")
+_TEXT_COLUMNS = ("controller", "status", "verdict", "verdict_reasons")
 _INT_COLUMNS = ("draw", "seed")
 _LOST_RETRIES = 2
 _CONNECT_TIMEOUT = 20.0  # [s] to reach a Dask scheduler
@@ -195,7 +195,8 @@ def _metric_columns(m: int, n: int) -> list[str]:
 
 
 def _columns(draw_columns: Iterable[str], m: int, n: int) -> list[str]:
-    return ["draw", "controller", "seed", *draw_columns, *_metric_columns(m, n), "final_time", "wall_time", "status"]
+    return ["draw", "controller", "seed", *draw_columns, *_metric_columns(m, n), "final_time", "wall_time", "status",
+            "verdict", "verdict_reasons"]
 
 
 def _one_line(text: str) -> str:
@@ -224,8 +225,13 @@ def run_draw(scenario: Scenario | dict | str | Path, seed: int, index: int, cont
         row["l2_e_N"] = float(metrics.l2_subtask(results))
         row["final_time"] = results.final_time
         row["status"] = _one_line(results.status)
+        verdict = judge_run(setup, results, engine=results.config.get("engine", engine))
+        row["verdict"] = verdict.level                 # valid, valid with warnings, invalid, diverged
+        row["verdict_reasons"] = ";".join(dict.fromkeys(r.code for r in verdict.reasons))
     except Exception as exc:  # noqa: BLE001 — one run must never stop the sweep
         row["status"] = _one_line(f"error: {type(exc).__name__}: {exc}")
+        row.setdefault("verdict", "invalid")
+        row.setdefault("verdict_reasons", "error")
     row["wall_time"] = time.perf_counter() - started
     return row
 
