@@ -193,3 +193,28 @@ def test_a_background_preparation_makes_the_next_run_compiled(tmp_path, monkeypa
         time.sleep(2)
     assert accel.status(setup.composition) == "ready", (where / "prepare.log").read_text()
     assert run(scenario, engine="auto").config["engine"] == "compiled"
+
+
+def test_the_laws_cache_follows_the_laws_sources_not_the_commands(monkeypatch, tmp_path):
+    """An edit of cli.py (no law in it) keeps the laws' compiled code; an edit of a law's
+    module, or of a user's law file, gives it a new folder."""
+    pytest.importorskip("numba")
+    from pathlib import Path
+
+    before = accel._laws_cache()
+    real = Path.read_bytes
+
+    def edited(name):
+        def read_bytes(self):
+            data = real(self)
+            return data + b"\n# edited" if self.name == name else data
+        return read_bytes
+
+    monkeypatch.setattr(Path, "read_bytes", edited("cli.py"))
+    assert accel._laws_cache() == before
+    monkeypatch.setattr(Path, "read_bytes", edited("adaptation.py"))
+    assert accel._laws_cache() != before
+    monkeypatch.setattr(Path, "read_bytes", real)
+    user = tmp_path / "my_laws.py"
+    user.write_text("def g(q):\n    return q\n")
+    assert accel._laws_cache([str(user)]) != before

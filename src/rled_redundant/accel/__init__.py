@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import importlib.util
+import inspect
 import json
 import os
 import shutil
@@ -69,23 +70,29 @@ def key(comp) -> str:
 
 
 def _cpu() -> str:
-    try:
-        return Path("/proc/cpuinfo").read_text().split("model name")[1].split("\n")[0]
-    except (OSError, IndexError):
-        import platform
+    import llvmlite.binding
 
-        return platform.processor()
+    return llvmlite.binding.get_host_cpu_name()  # what numba's code is built for (e.g. znver3)
 
 
-def _laws_cache() -> Path:
-    """Where numba keeps each law's compiled code: one folder per digest of the package's
-    sources (numba checks only a law's own file; a change in any gives a new folder)."""
+#: The package's modules that no law reaches (the commands, runs and reports around the laws):
+#: editing them keeps the laws' compiled code. Every other module's text keys it.
+_NOT_LAWS = {"cli.py", "sweep.py", "reproduction.py", "compare.py", "plots.py", "replay.py", "replay_server.py",
+             "progress.py", "tune.py", "verdict.py", "results.py", "metrics.py", "scenario.py", "urdf.py",
+             "userlaws.py", "__main__.py", "engine/simulate.py", "accel/__init__.py", "accel/__main__.py"}
+
+
+def _laws_cache(files=()) -> Path:
+    """Where numba keeps each law's compiled code: one folder per digest of the sources laws
+    come from (numba checks only a law's own file): the package's modules but those of
+    :data:`_NOT_LAWS`, and ``files``, a user's laws outside the package."""
     import numba
 
     digest = hashlib.sha256(numba.__version__.encode() + sys.version.encode() + _cpu().encode())
     package = Path(__file__).resolve().parents[1]
-    for path in sorted(package.rglob("*.py")):
-        digest.update(str(path.relative_to(package)).encode() + path.read_bytes())
+    paths = [p for p in sorted(package.rglob("*.py")) if p.relative_to(package).as_posix() not in _NOT_LAWS]
+    for path in [*paths, *sorted(Path(f) for f in files)]:
+        digest.update(str(path).encode() + path.read_bytes())
     return native.cache_dir() / "laws" / digest.hexdigest()[:16]
 
 
@@ -109,7 +116,7 @@ def status(comp) -> str:
             os.kill(int(lock.read_text().split()[0]), 0)
             return "preparing"
         except (OSError, ValueError, IndexError):
-            lock.unlink(missing_ok=True)
+            lock.unlink(missing_ok=True)  # its process is gone
     return "missing"
 
 
@@ -150,14 +157,18 @@ def _prepare_numba(namespace: dict) -> None:
 
     from numba.core import config
 
-    config.CACHE_DIR = str(_laws_cache())  # every law's compiled code, shared by the configurations of these sources
     native.register()
     providers = {model.known_terms, model.forward_dynamics}
     module = namespace["__name__"]
     roots = [v for v in namespace.values() if callable(v) and getattr(v, "__module__", None) == module]
-    roots += [namespace[name] for name in ("plant_measure", "plant_law", "reference_law", "task_law", "subtask_law",
-                                           "controller_law")]
-    for fn in reachable_functions(roots):
+    roots += [namespace[name] for name in ("plant_measure", "sensor_law", "plant_law", "reference_law", "task_law",
+                                           "subtask_law", "controller_law")]
+    laws = reachable_functions(roots)
+    package = Path(__file__).resolve().parents[1]
+    users = {f for f in map(inspect.getsourcefile, laws) if f and not Path(f).resolve().is_relative_to(package)
+             and Path(f).resolve() != Path(namespace["__file__"]).resolve()}
+    config.CACHE_DIR = str(_laws_cache(users))  # every law's compiled code, shared by configurations of these sources
+    for fn in laws:
         if fn in providers or fn is namespace["run"] or getattr(fn, "_rled_jitable", False):
             continue
         register_jitable(cache=True)(fn)  # compiled once per signature, kept in the laws' cache
@@ -229,9 +240,7 @@ def compile(comp, options=None, log=None) -> Path:
     text = _module_text(comp)
     engine = where / "engine.py"
     if not engine.is_file() or engine.read_text() != text:
-        tmp = where / "engine.py.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, engine)
+        _write(engine, text)
     say(f"compiling the laws of {comp.system.controller.name} on {comp.system.plant.name} "
         f"({comp.system.subtask.name} subtask) with numba")
     try:
@@ -246,29 +255,19 @@ def compile(comp, options=None, log=None) -> Path:
                            "plain NumPy that numba supports (see docs/laws.md).") from exc
     marker = {"format": FORMAT, "files": _checksums(where), "compile_seconds": round(time.perf_counter() - started, 1),
               "made": time.strftime("%Y-%m-%d %H:%M:%S")}
-    tmp = where / "ready.json.tmp"
-    tmp.write_text(json.dumps(marker, indent=1))
-    os.replace(tmp, where / "ready.json")
+    _write(where / "ready.json", json.dumps(marker, indent=1))
     say(f"compiled in {marker['compile_seconds']} s: {where}")
     return where
 
 
 def _run_once(comp, module) -> None:
     """One step of the compiled loop on real arrays: numba compiles it (and caches it)."""
-    from ..engine.compose import Logs, Options, Work
-    from ..engine.simulate import SimulationOptions
+    from ..engine.simulate import SimulationOptions, allocate
 
-    ns, row = comp.size, comp.row_size
-    n = comp.system.plant.values.robot.n
-    logs = Logs(t=np.zeros(2), state=np.zeros((2, comp.nx)), signals=np.zeros((2, row)), peak=np.zeros(row + ns),
-                total=np.zeros(row), low=np.zeros(ns), high=np.zeros(ns), error=np.zeros(ns),
-                status=np.zeros(6, dtype=np.int64), value=np.zeros(1))
-    work = Work(*(np.zeros(ns) for _ in range(5)), np.zeros(row), np.zeros(row), np.zeros(n), np.zeros(ns - comp.nx),
-                np.zeros(n))
-    params = comp.params(native.handle(comp.system.known), native.handle(comp.system.plant.values.robot),
-                         SimulationOptions())
-    module.run(0, 1, comp.initial_state(), work, logs, params, Options(nx=comp.nx, dt=1e-3, steps=1, log_every=1,
-                                                                       period=0, delay=0))
+    options = SimulationOptions(horizon=1e-3, dt=1e-3)
+    s, work, logs, opts = allocate(comp, options)
+    params = comp.params(native.handle(comp.system.known), native.handle(comp.system.plant.values.robot), options)
+    module.run(0, 1, s, work, logs, params, opts)
 
 
 def prepare_in_background(spec: dict, comp) -> Path | None:
@@ -285,8 +284,7 @@ def prepare_in_background(spec: dict, comp) -> Path | None:
         fd = os.open(where / "lock", os.O_CREAT | os.O_EXCL | os.O_WRONLY)
     except FileExistsError:
         return None
-    (where / "spec.json.tmp").write_text(json.dumps(spec))
-    os.replace(where / "spec.json.tmp", where / "spec.json")
+    _write(where / "spec.json", json.dumps(spec))
     env = {**os.environ, "NUMBA_OPT": os.environ.get("NUMBA_OPT", "1")}
     with open(where / "prepare.log", "w") as log:
         process = subprocess.Popen([sys.executable, "-m", "rled_redundant.accel", str(where / "spec.json")],
@@ -295,6 +293,13 @@ def prepare_in_background(spec: dict, comp) -> Path | None:
     os.write(fd, f"{process.pid}\n".encode())
     os.close(fd)
     return where
+
+
+def _write(path: Path, text: str) -> None:
+    """``text`` into ``path`` whole or not at all (a temporary file, then a rename)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 _said: set[str] = set()

@@ -84,20 +84,8 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
     comp = system if isinstance(system, Composition) else compose(system)
     runner, known, robot, path = _runner(comp, engine)
     started = time.perf_counter()
-    s = comp.initial_state()
-    steps = options.steps
-    capacity = steps // options.log_every + 1
-    ns, row = comp.size, comp.row_size
-    logs = Logs(t=np.zeros(capacity), state=np.zeros((capacity, comp.nx)), signals=np.zeros((capacity, row)),
-                peak=np.zeros(row + ns), total=np.zeros(row), low=np.full(ns, np.inf), high=np.full(ns, -np.inf),
-                error=np.zeros(ns), status=np.zeros(6, dtype=np.int64), value=np.zeros(1))
-    nu = comp.system.plant.values.robot.n
-    sampled = options.control_period is not None  # (only then are the command and ż_c held)
-    delayed = sampled and options.control_delay
-    work = Work(*(np.zeros(ns) for _ in range(5)), np.zeros(row), np.zeros(row), np.zeros(nu if sampled else 0),
-                np.zeros(ns - comp.nx if sampled else 0), np.full(nu if delayed else 0, np.nan))
-    opts = Options(nx=comp.nx, dt=float(options.dt), steps=steps, log_every=int(options.log_every),
-                   period=int(options.control_period or 0), delay=int(delayed))
+    s, work, logs, opts = allocate(comp, options)
+    steps = opts.steps
     params = comp.params(known, robot, options)
     chunk = 2000 if path == "compiled" else 250
     status = COMPLETED
@@ -124,6 +112,25 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
         err.results = results
         raise err
     return results
+
+
+def allocate(comp: Composition, options: SimulationOptions) -> tuple[np.ndarray, Work, Logs, Options]:
+    """The loop's arrays for a run of ``options``: the initial joint state, the work arrays, the
+    logs (the samples kept and the exact peaks, ranges, sums and local errors) and its options."""
+    steps = options.steps
+    capacity = steps // options.log_every + 1
+    ns, row = comp.size, comp.row_size
+    logs = Logs(t=np.zeros(capacity), state=np.zeros((capacity, comp.nx)), signals=np.zeros((capacity, row)),
+                peak=np.zeros(row + ns), total=np.zeros(row), low=np.full(ns, np.inf), high=np.full(ns, -np.inf),
+                error=np.zeros(ns), status=np.zeros(6, dtype=np.int64), value=np.zeros(1))
+    nu = comp.system.plant.values.robot.n
+    sampled = options.control_period is not None  # (only then are the command and ż_c held)
+    delayed = sampled and options.control_delay
+    work = Work(*(np.zeros(ns) for _ in range(5)), np.zeros(row), np.zeros(row), np.zeros(nu if sampled else 0),
+                np.zeros(ns - comp.nx if sampled else 0), np.full(nu if delayed else 0, np.nan))
+    opts = Options(nx=comp.nx, dt=float(options.dt), steps=steps, log_every=int(options.log_every),
+                   period=int(options.control_period or 0), delay=int(delayed))
+    return comp.initial_state(), work, logs, opts
 
 
 def _runner(comp: Composition, engine: str):
