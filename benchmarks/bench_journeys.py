@@ -135,10 +135,9 @@ def journey_sweep(tree: Tree, runs: int) -> dict:
     args = ["sweep", "paper", "--runs", str(runs), "--seed", "1", "--horizon", "5", "--workers", "2", "--quiet"]
     if tree.new:
         args += ["--engine", "compiled"]
-        for kind in ("proposed", "baseline"):  # both controllers' compiled forms, outside the timing
-            shutil.rmtree(out, ignore_errors=True)
     shutil.rmtree(out, ignore_errors=True)
-    timed(tree.cli(*args[:2], "--runs", "1", *args[4:], "--out", str(out)), tree.env, tree.repo)  # warm
+    # warm: one draw first, which compiles both controllers' forms (new tree) outside the timing
+    timed(tree.cli(*args[:2], "--runs", "1", *args[4:], "--out", str(out)), tree.env, tree.repo)
     shutil.rmtree(out, ignore_errors=True)
     wall, _ = timed(tree.cli(*args, "--out", str(out)), tree.env, tree.repo)
     return {"sweep_wall": wall, "sweep_runs_per_minute": 60.0 * 2 * runs / wall}

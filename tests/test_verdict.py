@@ -56,6 +56,20 @@ def test_gains_and_step_that_fit_say_nothing(planar5):
     assert fit(build(fine)) == []
 
 
+def test_stiff_friction_on_the_arm_is_a_mode_the_step_must_fit():
+    """Coulomb friction of 50 N·m on the paper's arm: λ_max(M⁻¹) f(s) is far beyond RK4 at 1 ms."""
+    from rled_redundant.plant import friction_damping
+
+    stiff = build(paper_scenario("g1").replace(**{"plant.coulomb_friction": 50.0}))
+    reasons = [r for r in fit(stiff) if "friction" in r.message]
+    assert reasons and reasons[0].severity == "invalid"
+    p, x0 = stiff.system.plant.values.friction, stiff.system.plant.initial
+    M = stiff.true_model.mass_matrix(x0.q)
+    expected = friction_damping(x0.v, p) * np.max(np.linalg.eigvalsh(np.linalg.inv(M)))
+    assert reasons[0].figures["mode"] == pytest.approx(expected)
+    assert not [r for r in fit(build(paper_scenario("g1"))) if "friction" in r.message]
+
+
 def test_the_local_error_warns_at_a_coarse_step_and_not_at_a_fine_one():
     coarse = short(paper_scenario("g1"), 0.3)
     fine = short(paper_scenario("g1"), 0.3, **{"simulation.dt": 2.5e-4})

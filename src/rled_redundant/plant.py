@@ -31,7 +31,7 @@ from .motors import Motors
 from .schema import NONNEGATIVE, POSITIVE, Part, Parameters, numbers, param
 
 __all__ = ["FrictionKind", "DisturbanceSpec", "PlantSpec", "RLEDState", "RLEDSignals",
-           "TorqueState", "TorqueSignals", "Measurement", "friction", "sinusoids", "rled_plant", "torque_plant",
+           "TorqueState", "TorqueSignals", "Measurement", "friction", "friction_damping", "sinusoids", "rled_plant", "torque_plant",
            "rled_measure", "torque_measure", "PAPER_TORQUE_DISTURBANCE", "disturbance_bound"]
 
 
@@ -72,6 +72,18 @@ def friction(v: np.ndarray, p) -> np.ndarray:
         speed = np.linalg.norm(v)
         return (p.coulomb + p.viscous * speed) * v / math.sqrt(speed * speed + p.smoothing * p.smoothing)
     return (p.coulomb / math.sqrt(v.size)) * np.tanh(v / p.smoothing) + p.viscous * v
+
+
+def friction_damping(v: np.ndarray, p) -> float:
+    """The largest eigenvalue of ∂F/∂q̇ at q̇ [N·m·s/rad]: how stiff friction is there. For the
+    aligned law F = f(s) q̇ (s = ‖q̇‖) it is f(s) = (b1 + b2 s)/√(s² + v_s²), the force turning
+    with the motion (f + s f', along it, is smaller); per joint, max_j (b1/√n)/v_s sech²(q̇_j/v_s) + b2.
+    Over the arm's inertia it is a mode of the plant itself, λ_max(M⁻¹) × this, that the step
+    must resolve whatever the gains."""
+    if p.kind == "aligned":
+        s = float(np.linalg.norm(v))
+        return (p.coulomb + p.viscous * s) / math.sqrt(s * s + p.smoothing * p.smoothing)
+    return float(np.max((p.coulomb / math.sqrt(v.size)) / p.smoothing / np.cosh(v / p.smoothing) ** 2 + p.viscous))
 
 
 def sinusoids(t: float, d) -> np.ndarray:

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import ParameterError, RledError
+from .plant import friction_damping
 from .verdict import RK4_LIMIT
 
 __all__ = ["Choice", "Tuning", "tune", "write"]
@@ -235,22 +236,13 @@ def _path_step(setup, path: np.ndarray) -> float:
 
 
 def _friction_mode(model, friction, path: np.ndarray, step: float) -> tuple[float, str]:
-    """The fastest mode friction gives the arm along the path: λ_max(M(q)⁻¹) times the largest
-    eigenvalue of ∂F/∂q̇ — for the aligned law F = f(s) q̇, s = ‖q̇‖, that is f(s) = (b1 + b2 s)/√(s² + v_s²)
-    (the force turning with the motion); per joint, (b1/√n)/v_s sech²(q̇_j/v_s) + b2."""
+    """The fastest mode friction gives the arm along the path: λ_max(M(q)⁻¹) times
+    :func:`~rled_redundant.plant.friction_damping` at the path's speed."""
     speeds = np.gradient(path, step, axis=0)
-    worst, at = 0.0, 0
-    for k, (q, v) in enumerate(zip(path, speeds)):
-        if friction.kind == "aligned":
-            s = float(np.linalg.norm(v))
-            slope = (friction.coulomb + friction.viscous * s) / math.sqrt(s * s + friction.smoothing ** 2)
-        else:
-            slope = float(np.max((friction.coulomb / math.sqrt(v.size)) / friction.smoothing
-                                 / np.cosh(v / friction.smoothing) ** 2 + friction.viscous))
-        mode = slope * float(np.max(np.linalg.eigvalsh(np.linalg.inv(model.mass_matrix(q)))))
-        if mode > worst:
-            worst, at = mode, k
-    return worst, f"(b1 = {friction.coulomb:g} N·m, b2 = {friction.viscous:g} N·m·s/rad; at the path's sample {at})"
+    modes = [friction_damping(v, friction) * float(np.max(np.linalg.eigvalsh(np.linalg.inv(model.mass_matrix(q)))))
+             for q, v in zip(path, speeds)]
+    at = int(np.argmax(modes))
+    return modes[at], f"(b1 = {friction.coulomb:g} N·m, b2 = {friction.viscous:g} N·m·s/rad; at the path's sample {at})"
 
 
 def known_motors_resistance(motors) -> np.ndarray:

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .plant import friction_damping
 from .results import Results
 from .schema import POSITIVE, Parameters, param
 
@@ -264,8 +265,9 @@ def step_check(run_window, results: Results, window: float = 1.0) -> dict:
 
 def fit(setup, spec: VerdictSpec = VerdictSpec()) -> list[Reason]:
     """Whether a built scenario's gains and step fit its arm, before it runs: the fastest mode of
-    the outer loop, λ_max(M⁻¹ K₁) at the start, of the current loop, (R̂ + K_d1)/L̂, and of the
-    command filter, 1/τ_f, each × dt against RK4's stability limit (|λ dt| < 2.785)."""
+    the outer loop, λ_max(M⁻¹ K₁) at the start, of friction on the arm, λ_max(M⁻¹) ∂F/∂q̇, of
+    the current loop, (R̂ + K_d1)/L̂ (K_d1/L̂ with the feedforward), and of the command filter,
+    1/τ_f, each × dt against RK4's stability limit (|λ dt| < 2.785)."""
     out = []
     dt = setup.scenario.simulation.dt
     gains = setup.system.controller.values
@@ -276,9 +278,15 @@ def fit(setup, spec: VerdictSpec = VerdictSpec()) -> list[Reason]:
     M = setup.true_model.mass_matrix(q0)  # the plant's inertia: what RK4 integrates the loop against
     outer = float(np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, np.diag(g.K1))))))
     modes = {"the outer loop (λ_max(M⁻¹K₁) at the start)": outer}
+    plant = setup.system.plant
+    modes["friction on the arm (λ_max(M⁻¹) ∂F/∂q̇ at the start)"] = friction_damping(
+        plant.initial.v, plant.values.friction) * float(np.max(np.linalg.eigvalsh(np.linalg.inv(M))))
     motors = getattr(gains, "motors", None)
     if motors is not None and getattr(g, "Kd1", None) is not None and motors.inductance.size:
-        modes["the current loop ((R̂ + K_d1)/L̂)"] = float(np.max((motors.resistance + g.Kd1) / motors.inductance))
+        if getattr(g, "feedforward", "none") == "filter":  # the feedforward's R̂ I cancels the motor's own R
+            modes["the current loop (K_d1/L̂)"] = float(np.max(g.Kd1 / motors.inductance))
+        else:
+            modes["the current loop ((R̂ + K_d1)/L̂)"] = float(np.max((motors.resistance + g.Kd1) / motors.inductance))
     if getattr(g, "feedforward", "none") == "filter":
         modes["the command filter (1/τ_f)"] = 1.0 / g.filter_time_constant
     for what, rate in modes.items():
