@@ -629,7 +629,8 @@ def _with_start(scenario: Scenario, system: System, model: RobotModel, q_guess, 
             system = _replace_component(system, "plant", initial=state(**{**fields, "v": v0, "I": signals["I_d"]}))
     if ckind.settle is not None:  # whatever the start, e.g. a command filter at the desired current
         signals = _first_signals(system)
-        system = _replace_component(system, "controller", initial=ckind.settle(system.controller.initial, signals))
+        system = _replace_component(system, "controller", initial=ckind.settle(system.controller.initial, signals,
+                                                                                 system.controller.values))
     return system
 
 

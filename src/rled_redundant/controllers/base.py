@@ -45,8 +45,8 @@ class ControllerKind:
         values: ``(gains, context) -> p``, the law's parameters.
         dims: ``(gains, context) -> {name: size}`` of its parts' dimension names.
         initial: ``(gains, p, dims) -> state``, its state at t = 0.
-        settle: ``(state, signals) -> state`` for a start on the path, given the signals of a
-            first evaluation (e.g. a command filter starting at the desired current), or None.
+        settle: ``(state, signals, p) -> state`` given the signals of a first evaluation (e.g.
+            a command filter, or an integrator, starting where the desired current is), or None.
         lyapunov: ``(signals, M, L, gains) -> E`` over logged samples (eq. 39), or None.
         doc: one line.
     """

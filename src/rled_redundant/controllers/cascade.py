@@ -10,10 +10,12 @@ X̂ = M̂ v̇_r + Ĉ v_r + Ĝ of eq. 21 — eq. 29 without the networks and the 
 Inner loop, per motor: a PI current loop with back-EMF feedforward and anti-windup at the
 supply,
 
-    U = R̂ I_d + k̂_v q̇ + K_p e₁ + K_i ∫e₁,     e₁ = I_d − I,
+    U = k̂_v q̇ + K_p e₁ + K_i ∫e₁,     e₁ = I_d − I,
 
-with ``K_p = L̂ ω_c`` and ``K_i = R̂ ω_c``: the PI zero cancels the motor's pole R/L, and the
-current follows I_d as a first-order lag of bandwidth ω_c. The integral stops growing while the
+with ``K_p = L̂ ω_c`` and ``K_i = R̂ ω_c``: with eq. 9, (L s + R) I = (K_p + K_i/s) e₁, the PI
+zero K_i/K_p = R̂/L̂ cancels the motor's pole R/L, the open loop is K_p/(L s) and the current
+follows I_d as a first-order lag of bandwidth ω_c (exactly, when the known motor is the true
+one; the integrator supplies R I_d). The integral stops growing while the
 command is past the supply in the direction the error pushes it (conditional integration).
 The gains come from bandwidths: ω_c here; ``rled-redundant tune`` chooses ω_c at the step's
 budget and K₁ from the arm's inertia so that the outer loop is ``tune.CASCADE_RATIO`` (4) times
@@ -33,7 +35,7 @@ from ..schema import POSITIVE, Part, param, resolve
 from .base import ControllerKind
 from .task_space import TaskSpaceGains, task_space
 
-__all__ = ["CascadeGains", "CascadeState", "CascadeSignals", "cascade", "CASCADE"]
+__all__ = ["CascadeGains", "CascadeState", "CascadeSignals", "cascade", "current_loops", "CASCADE"]
 
 
 class CascadeState(NamedTuple):
@@ -68,6 +70,17 @@ class CascadeParams(NamedTuple):
     supply: np.ndarray
 
 
+def current_loops(I_d, I, v, integral, p):
+    """The PI current loops: ``U = k̂_v q̇ + K_p e₁ + K_i ∫e₁`` (e₁ = I_d − I), the
+    integrator held while U is past the supply in the direction e₁ pushes it. The command, the
+    integrator's rate and where it is held."""
+    km = p.motors
+    e1 = I_d - I
+    U = km.back_emf_constant * v + p.Kp * e1 + p.Ki * integral
+    past = (np.abs(U) > p.supply) & (U * e1 > 0.0)                 # anti-windup: hold the integrator
+    return U, np.where(past, 0.0, e1), past
+
+
 def cascade(t, y, known, task, sub, x, p):
     """Computed torque in task space (eq. 29 without networks and robust term), then per-motor PI
     current loops with back-EMF feedforward and anti-windup."""
@@ -75,12 +88,9 @@ def cascade(t, y, known, task, sub, x, p):
     ts = task_space(task, known, sub, y.v, g.alpha)
     tau_d = ts.X + g.K1 * ts.r + task.J.T @ task.e                 # computed torque (eqs. 21, 29)
     I_d = tau_d / km.torque_constant
-    e1 = I_d - y.I
-    U = km.resistance * I_d + km.back_emf_constant * y.v + p.Kp * e1 + p.Ki * x.integral
-    past = (np.abs(U) > p.supply) & (U * e1 > 0.0)                 # anti-windup: hold the integrator
-    rate = CascadeState(integral=np.where(past, 0.0, e1))
-    signals = CascadeSignals(e_N=ts.e_N, r=ts.r, I_d=I_d, e1=e1, tau_d=tau_d, windup=1.0 * past)
-    return U, rate, signals
+    U, integral_rate, past = current_loops(I_d, y.I, y.v, x.integral, p)
+    signals = CascadeSignals(e_N=ts.e_N, r=ts.r, I_d=I_d, e1=I_d - y.I, tau_d=tau_d, windup=1.0 * past)
+    return U, CascadeState(integral=integral_rate), signals
 
 
 def _values(gains: CascadeGains, context) -> CascadeParams:
@@ -105,7 +115,12 @@ def _initial(gains, p, dims) -> CascadeState:
     return CascadeState(integral=np.zeros(dims["n"]))
 
 
+def _settle(x: CascadeState, signals, p) -> CascadeState:
+    """The integrators start where they hold I_d(0) against R̂: K_i ∫e₁ = R̂ I_d(0)."""
+    return CascadeState(integral=p.motors.resistance * np.asarray(signals["I_d"]) / p.Ki)
+
+
 CASCADE = ControllerKind(
     name="cascade", law=cascade, gains=CascadeGains, state=CascadeState, signals=CascadeSignals, output="voltage",
-    values=_values, dims=_dims, initial=_initial,
+    values=_values, dims=_dims, initial=_initial, settle=_settle,
     doc="computed torque in task space with per-motor PI current loops (back-EMF feedforward, anti-windup)")

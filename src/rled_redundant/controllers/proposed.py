@@ -143,7 +143,7 @@ def _initial(gains, p, dims) -> ProposedState:
                          psi=g.psi0.copy(), delta=g.delta0, delta1=g.delta1_0, zeta=np.zeros(dims["f"]))
 
 
-def _settle(x: ProposedState, signals) -> ProposedState:
+def _settle(x: ProposedState, signals, p) -> ProposedState:
     """The command filter starts at I_d(0), so that it does not see a step at t = 0."""
     return x._replace(zeta=np.asarray(signals["I_d"])[:x.zeta.size].copy())
 
