@@ -28,7 +28,10 @@ RTOL = 1e-6
 
 def _scenario(name: str, horizon: float):
     if name in ("panda_circle", "panda_pose", "ur5_circle", "planar_4r"):
-        return load_scenario(name).replace(**{"simulation.horizon": horizon})
+        # The shipped files now hold their adaptive bounds by σ-modification (issue #15, for
+        # 600 s runs); the reference was made with the laws as printed, so compare those.
+        return load_scenario(name).replace(**{"simulation.horizon": horizon,
+                                              "controller.modifications.sigma_bounds": 0.0})
     case, _, rest = name.partition("-")
     controller = "baseline" if rest.startswith("baseline") else "proposed"
     s = paper_scenario(case, controller, variant="literal" if rest == "literal" else "reproduction",
@@ -50,12 +53,22 @@ def _same_end(name: str, ref: dict, res) -> float:
     return 1e-2
 
 
+def _same_peaks(name: str, ours, theirs, rtol: float, completed: bool) -> None:
+    """Peaks as before; for a stopped run, the offending step is no longer among them (the
+    status names its value), so the peak can only be lower, by that one step's jump."""
+    if completed:
+        np.testing.assert_allclose(ours, theirs, rtol=rtol, err_msg=name)
+    else:
+        ours, theirs = np.asarray(ours), np.asarray(theirs)
+        assert np.all(ours <= theirs * (1 + 1e-6)) and np.all(ours >= 0.9 * theirs), f"{name}: {ours} against {theirs}"
+
+
 def _compare(name: str, ref: dict, res) -> None:
     rtol = _same_end(name, ref, res)
     np.testing.assert_allclose(metrics.l2_per_coordinate(res), ref["l2_e"], rtol=rtol, err_msg=f"{name}: L²[e]")
     for ours, theirs in (("I", "peak_I"), ("U", "peak_U"), ("tau", "peak_tau")):
         if ref[theirs]:
-            np.testing.assert_allclose(metrics.peak(res, ours), ref[theirs], rtol=rtol, err_msg=f"{name}: peak {ours}")
+            _same_peaks(f"{name}: peak {ours}", metrics.peak(res, ours), ref[theirs], rtol, res.completed)
     for t, values in ref.get("samples", {}).items():
         k = int(np.argmin(np.abs(res.t - float(t))))
         assert abs(res.t[k] - float(t)) < 1e-9
@@ -92,5 +105,6 @@ def test_tables_2_and_3_match_the_engine_before_the_rewrite(name):
     np.testing.assert_allclose(metrics.l2_per_coordinate(res), ref["l2_e"], rtol=rtol, err_msg=f"{name}: L²[e]")
     for ours, theirs in (("I", "peak_I"), ("U", "peak_U")):
         if ref[theirs]:
-            np.testing.assert_allclose(metrics.peak(res, ours), ref[theirs], rtol=rtol)
-            np.testing.assert_allclose(metrics.peak(res, ours, 1.0), ref[f"{theirs}_after_1s"], rtol=rtol)
+            _same_peaks(f"{name}: peak {ours}", metrics.peak(res, ours), ref[theirs], rtol, res.completed)
+            _same_peaks(f"{name}: peak {ours} after 1 s", metrics.peak(res, ours, 1.0), ref[f"{theirs}_after_1s"],
+                        rtol, res.completed)
