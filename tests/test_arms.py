@@ -265,8 +265,8 @@ def test_panda_pose_starts_on_the_desired_pose_and_turns_the_hand(short_runs):
     np.testing.assert_allclose(s["e"], 0.0, atol=1e-9)
     np.testing.assert_allclose(s["r"], 0.0, atol=1e-9)
     results = short_runs("panda_pose")
-    # z_d rows 3: are the rotation from R_d(0): 0.1 rad/s about the vertical
-    np.testing.assert_allclose(results["z_d"][-1, 3:], [0.0, 0.0, 0.1 * SHORT], atol=1e-12)
+    # z_d rows 3: are the rotation from R_d(0): θ = 0.3 sin(2π 0.05 t) about the vertical
+    np.testing.assert_allclose(results["z_d"][-1, 3:], [0.0, 0.0, 0.3 * np.sin(2 * np.pi * 0.05 * SHORT)], atol=1e-12)
     assert np.linalg.norm(results["e"][:, 3:], axis=1).max() < 0.02  # [rad]
 
 
@@ -456,7 +456,8 @@ def _mutated(tmp_path, name: str, old: str, new: str) -> Path:
      r"reference\.center = \[-0\.1, 0\.0\]: give 3 numbers"),
     ("panda_circle", 'kind = "circle" ', 'kind = "circel" ', r"reference\.kind = 'circel' is not known"),
     ("ur5_circle", "gain = 5.0", "gain = 5.0\nweight = 1.0", r"subtask\.weight"),
-    ("panda_pose", "rotation_rate = 0.1 ", 'rotation_rate = "0.1 rad/s" ', r"reference\.rotation_rate = '0\.1 rad/s'"),
+    ("panda_pose", "rotation_amplitude = 0.3 ", 'rotation_amplitude = "0.3 rad" ',
+     r"reference\.rotation_amplitude = '0\.3 rad'"),
     ("panda_pose", 'task = "pose" ', 'task = "position" ', r"orientation.*robot\.task = 'pose'"),
     ("planar_4r", "K1 = [100.0", "K_1 = [100.0", r"controller\.K_1"),
     ("planar_4r", "K1 = [100.0, 40.0, 10.0, 3.0]", "K1 = [100.0, 40.0, 10.0]", r"controller\.K1 has shape \(3,\)"),
