@@ -30,11 +30,11 @@ def _scenario(name: str, horizon: float):
     if name in ("panda_circle", "panda_pose", "ur5_circle", "planar_4r"):
         # The shipped files now hold their adaptive bounds by σ-modification (issue #15, for
         # 600 s runs); the reference was made with the laws as printed, so compare those, and
-        # panda_pose's hand turned steadily then (it swings now, for the same reason).
+        # panda_pose's hand turned steadily then, its subtask 10× weaker (for the same reason).
         changes = {"simulation.horizon": horizon, "controller.modifications.sigma_bounds": 0.0}
         if name == "panda_pose":
             changes.update({"reference.rotation_rate": 0.1, "reference.rotation_amplitude": 0.0,
-                            "reference.rotation_frequency": 0.0})
+                            "reference.rotation_frequency": 0.0, "subtask.gain": 5.0})
         return load_scenario(name).replace(**changes)
     case, _, rest = name.partition("-")
     controller = "baseline" if rest.startswith("baseline") else "proposed"
