@@ -144,3 +144,33 @@ def test_the_compiled_path_draws_the_same_noise_and_applies_the_same_delay():
     for name in ("q", "I", "U", "e1"):
         scale = np.max(np.abs(a[name]))
         assert np.max(np.abs(b[name] - a[name])) <= 1e-9 * scale, name
+
+
+def _sampled_cascade(dt: float, period: int, horizon: float = 0.3):
+    return load_scenario("paper").replace(**{"controller.kind": "cascade", "controller.K1": [40.0, 4.0, 1.0],
+                                             "controller.current_bandwidth": 300.0, "simulation.horizon": horizon,
+                                             "simulation.dt": dt, "simulation.control_period": period})
+
+
+def test_the_local_error_of_a_sampled_run_is_the_integrations_not_the_holds_jump():
+    """At one sample rate (1 kHz), halving dt shrinks the local error estimate of I as RK4's
+    does (by about 2⁵ per step, the command held over every step); an estimate taken across a
+    sample, where the held command jumps, would only halve (it would measure (dt/6)·ΔU/L)."""
+    errors = []
+    for dt, period in ((2.5e-4, 4), (1.25e-4, 8)):
+        s = _sampled_cascade(dt, period)
+        res = simulate(build(s).system, s.simulation, engine="interpreted")
+        assert res.completed
+        errors.append(float(np.max(res.local_errors["I"])))
+    assert errors[0] / errors[1] > 8.0, errors
+
+
+def test_the_step_check_of_a_sampled_run_keeps_its_sample_rate():
+    """`--check-step` reruns the first window at dt/2 with twice the steps per sample: the same
+    controller at the same rate, so the change is the integration's, far below 1 %."""
+    from rled_redundant.scenario import run
+
+    res = run(_sampled_cascade(2.5e-4, 4, horizon=0.2), engine="interpreted", check_step=True)
+    step = [r for r in res.verdict["reasons"] if r["code"] == "step"]
+    assert not step, step
+    assert res.verdict["level"] in ("valid", "valid with warnings")

@@ -107,7 +107,8 @@ def run(first, last, s, work, logs, p, o):
     At each step: the first stage (the controller sampled or held), the divergence checks (a
     state or signal that fails them is not logged: the status says what it was), the local
     error estimate ``(dt/6)(k₄ − k₁')`` of the previous step (k₁' this step's first stage: an
-    embedded third-order pair with RK4), the log of every ``o.log_every``-th sample, the running
+    embedded third-order pair with RK4; for a sampled controller, on the steps between its
+    samples only), the log of every ``o.log_every``-th sample, the running
     peak and sum of every signal entry, the peak and range of every state entry (exact whatever
     is logged), then the three other stages and the RK4 update. ``logs.status`` says where it is
     (step, samples logged) and why it stopped; a law's exception leaves it at the step that
@@ -121,7 +122,10 @@ def run(first, last, s, work, logs, p, o):
         evaluate(t, s, k1, row, True, work, o.period == 0 or step % o.period == 0, nx, p)
         if not check(s, row, p.bounds, status, logs.value):
             return
-        if status[HAVE_K4] == 1:  # the previous step's local error, from its k4 and this k1
+        # the previous step's local error, from its k4 and this k1 — not across a sample of a
+        # sampled controller, where the held command jumps between the two (the estimate would
+        # measure the hold's jump, not the integration)
+        if status[HAVE_K4] == 1 and (o.period == 0 or step % o.period != 0):
             logs.error[:] = np.maximum(logs.error, np.abs((dt / 6.0) * (k4 - k1)))
         if step % o.log_every == 0:
             k = status[LOGGED]
