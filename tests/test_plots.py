@@ -51,6 +51,20 @@ def test_a_diverging_baseline_never_sets_the_path_panels_limits():
     assert labels == ["desired $z_d$ (eq. 46)", "proposed", "baseline (Rani & Kumar) (clipped)"]
 
 
+def test_a_run_that_diverged_itself_never_sets_the_path_panels_limits():
+    # the laws as printed (--variant literal): the proposed run itself leaves, metres away
+    t = np.linspace(0.0, 2.7, 271)
+    away = figure_eight(t) + np.exp(4 * t)[:, None] * 1e-4 * np.array([1.0, 1.0])
+    run = tracking_run(t, away, PAPER, status="diverged at t = 2.700 s: |·| of I reached 100.3 A (limit 100 A)")
+    ax = tracking_figure(run, "Figure 4").axes[0]
+    for k, (lo, hi) in enumerate((ax.get_xlim(), ax.get_ylim())):
+        desired = run["z_d"][:, k]
+        span = desired.max() - desired.min()
+        assert lo <= desired.min() and hi >= desired.max()
+        assert desired.min() - lo < 0.1 * span and hi - desired.max() < 0.1 * span
+    assert [text.get_text() for text in ax.get_legend().get_texts()] == ["desired $z_d$ (eq. 46)", "proposed (clipped)"]
+
+
 def test_the_labels_are_the_runs_own():
     t = np.linspace(0.0, 4.0, 401)
     z = np.column_stack([figure_eight(t), np.full(t.size, 0.4)])
@@ -65,6 +79,22 @@ def test_the_labels_are_the_runs_own():
                   config=PANDA)
     ax = tracking_figure(run).axes[0]
     assert (ax.get_xlabel(), ax.get_ylabel()) == ("x [m]", "z [m]")
+
+
+@pytest.mark.parametrize(("reference", "label"), [
+    ({"kind": "sinusoid"}, "desired $z_d$ (eq. 46)"),  # every key left out: eq. 46's
+    ({"kind": "sinusoid", "center": [0.45, 0.57], "amplitude": [0.2, 0.2], "frequency": [0.5, 1.0],
+      "phase": [0.0, -np.pi / 2]}, "desired $z_d$ (eq. 46)"),  # scenarios/paper.toml
+    ({"kind": "sinusoid", "center": [0.6, 0.6], "amplitude": [0.2, 0.2], "frequency": [1.0, 1.0],
+      "phase": [0.0, -np.pi / 2]}, "desired $z_d$ (circle, r = 0.2 m, 1 rad/s)"),  # scenarios/planar_4r.toml
+    ({"kind": "sinusoid", "center": [0.45, 0.57], "amplitude": [0.1, 0.2], "frequency": [0.5, 1.0]},
+     "desired $z_d$ (sinusoids, a = (0.1, 0.2) m, ω = (0.5, 1) rad/s)"),
+])
+def test_a_sinusoid_is_eq_46_only_with_eq_46s_values(reference, label):
+    t = np.linspace(0.0, 4.0, 401)
+    config = {"scenario": {"reference": reference, "robot": {"task": "planar"}}, "controller": {"kind": "proposed"}}
+    ax = tracking_figure(tracking_run(t, figure_eight(t), config)).axes[0]
+    assert [text.get_text() for text in ax.get_legend().get_texts()][0] == label
 
 
 def actuator_run(t, U):

@@ -91,6 +91,29 @@ def test_beats_come_from_a_timer_in_the_main_thread():
     assert count >= 5 and len(beats) == count  # and none after the block
 
 
+def test_the_first_beat_may_come_sooner_than_the_period():
+    # (a sweep's first line within 5 s of the command, the next every 5 s)
+    beats = []
+    with every(30.0, lambda: beats.append(time.perf_counter()), first=0.05):
+        time.sleep(0.4)
+    assert len(beats) == 1
+
+
+def test_a_sweep_whose_runs_are_over_says_it_writes_its_files_once():
+    import io
+
+    board = board_of(1.0, 1.0)
+    stream = io.StringIO()
+    lines = cli._SweepLines(board, stream)
+    lines.beat()
+    board.finish(0), board.finish(1)
+    lines.beat(), lines.beat()  # the beats while the table and the figure are written
+    text = stream.getvalue().splitlines()
+    assert len(text) == 2 and "0/2 runs finished" in text[0]
+    assert re.fullmatch(r"sweep \[ *\d+ s\] writing sweep\.csv, sweep\.parquet \(with pyarrow\), errors\.png and "
+                        r"sweep\.json", text[1])
+
+
 def test_a_beat_that_fails_never_breaks_the_work():
     def bad():
         raise RuntimeError("reentrant call")

@@ -277,6 +277,62 @@ def test_literal_runs_that_stop_say_the_documented_cause():
     assert f"  why (g1 proposed): {LITERAL_CAUSE}." in text.splitlines()
 
 
+def test_table3_says_how_far_ours_is_from_the_papers_and_why():
+    # a difference from the paper gets its line: the proposed controller's L²[e] (0.01, 0.02 m here) below the
+    # paper's, the paper's scenario being partly open, and the start on the path
+    lines = format_table3(stopped_records()).splitlines()
+    note = lines[len(table_block("\n".join(lines))) + 1]  # right under the table
+    assert note.startswith("Our proposed controller's L²[e] is 1.6–3.5× below the paper's (over 1 s; the paper's "
+                           "over 20 s): the paper leaves its scenario partly open (friction values, K_d, the known "
+                           "model's error, the initial state); these runs start on the path, and from rest 5 cm off "
+                           "it (--start rest_offset) ours are larger"), note
+    assert note.endswith('docs/paper-fidelity.md, "Our Table 3".')
+    near = [record(case, "proposed", "completed", level=0.03) for case in CASES]  # within 1.5× of the paper's
+    assert "below the paper's" not in format_table3(near)
+
+
+@pytest.mark.parametrize("jobs", [2, 1])
+def test_ctrl_c_stops_a_reproduction_at_once_and_says_what_it_kept(tmp_path, jobs):
+    # a line within 5 s of the command (what, how far, how long), then Ctrl-C (SIGINT to the process group,
+    # as a terminal sends it): the runs going and the queued ones stop, no worker is left, exit 130
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    command = [sys.executable, "-c", "import sys; from rled_redundant.cli import main; sys.exit(main(sys.argv[1:]))",
+               "reproduce", "--out", str(tmp_path / "r"), "--jobs", str(jobs), "--engine", "interpreted"]
+    started = time.perf_counter()
+    child = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        lines = []
+        while True:
+            line = child.stdout.readline()
+            assert line, f"the reproduction ended before its first progress line: {lines}"
+            lines.append((time.perf_counter(), line.rstrip("\n")))
+            if re.match(r"\[ *\d+ s\] 0/9 runs finished; running g1 proposed ", line):
+                break
+        running = next(t for t, line in lines if line.startswith("running 9 simulations"))
+        assert lines[-1][0] - running < 4.0, lines  # (the command's own start: its imports, a loaded machine)
+        assert re.search(r"; (about .+ left|time left: estimating)$", lines[-1][1]), lines[-1]
+        os.killpg(child.pid, signal.SIGINT)
+        stopping = time.perf_counter()
+        out, err = child.communicate(timeout=30)  # before the fix: minutes, the queued 20 s runs went on
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
+            child.wait()
+    assert child.returncode == 130, (out, err)
+    assert time.perf_counter() - stopping < 10.0
+    assert re.search(r"\] stopped \(Ctrl-C\) after 0/9 runs: no run had finished; no tables or figures written", out)
+    assert err.strip().endswith("rled-redundant: interrupted (Ctrl-C).")
+    with pytest.raises(ProcessLookupError):  # no worker left in the command's process group
+        os.killpg(child.pid, 0)
+    assert not list((tmp_path / "r").glob("table*.csv")) and time.perf_counter() - started < 40.0
+
+
 def late_records():
     """Proposed runs of 3 s whose voltage steps to 400·k V at t = 0 and stays within 20 V after."""
     def signals(k):

@@ -138,3 +138,17 @@ def test_the_tune_command_prints_each_choice_and_writes_a_file_that_extends_the_
         tune_command(_tune_args(str(planar5.source), "--no-check", "--out", str(out)))
     with pytest.raises(RledError, match="is a folder"):
         tune_command(_tune_args(str(planar5.source), "--no-check", "--out", str(tmp_path)))
+
+
+def test_each_check_says_what_runs_before_it_and_what_its_l2_is_over():
+    # a check run (and its step check) takes seconds to minutes: said before it starts; a run no longer than
+    # the first second gives L²[e] over the run, not "after 1 s"
+    lines = []
+    checked = tune_and_check(load_scenario("paper"), horizon=0.1, halvings=0, engine="interpreted",
+                             log=lines.append)
+    first, second = lines[:2]
+    dt = checked.tuning.scenario.simulation.dt
+    assert first == (f"dt = {dt:g} s: checking by a 0.1 s run and the step check (its first second at dt and "
+                     "dt/2) …")
+    assert second.startswith(f"dt = {dt:g} s: {checked.verdict['level']}, L²[e] over the run ")
+    assert second.endswith(" s)") and "after 1 s" not in second

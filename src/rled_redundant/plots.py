@@ -47,13 +47,35 @@ def _reference_label(results: Results) -> str:
     ref = _scenario(results).get("reference", {}) or {}
     kind = ref.get("kind")
     if kind == "sinusoid":
-        return "desired $z_d$ (eq. 46)"
+        return f"desired $z_d$ ({_sinusoid_label(ref)})"
     if kind == "circle":
         radius, frequency = ref.get("radius"), ref.get("frequency")
         if radius is not None and frequency is not None:
             return f"desired $z_d$ (circle, r = {float(radius):g} m, {float(frequency):g} Hz)"
         return "desired $z_d$ (circle)"
     return "desired $z_d$"
+
+
+#: eq. 46: x_d = 0.45 + 0.2 cos(0.5 t), y_d = 0.57 + 0.2 sin t [m] (the sinusoid's defaults)
+_EQ46 = {"center": (0.45, 0.57), "amplitude": (0.2, 0.2), "frequency": (0.5, 1.0), "phase": (0.0, -np.pi / 2)}
+
+
+def _sinusoid_label(ref: dict) -> str:
+    """"eq. 46" for the paper's sinusoids (a key left out is its default, eq. 46's), else what
+    the sinusoids draw: a circle (equal amplitudes and frequencies, a quarter turn apart) or
+    their amplitudes and frequencies."""
+    values = {}
+    for key, default in _EQ46.items():
+        value = np.atleast_1d(np.asarray(ref.get(key, default), dtype=float))
+        values[key] = np.broadcast_to(value, (2,)) if value.size == 1 else value
+    if all(v.shape == (2,) and np.allclose(v, _EQ46[k], rtol=0.0, atol=1e-9) for k, v in values.items()):
+        return "eq. 46"
+    a, w, phi = values["amplitude"], values["frequency"], values["phase"]
+    if a.size == 2 and w.size == 2 and phi.size == 2 and np.isclose(a[0], a[1]) and np.isclose(w[0], w[1]) \
+            and np.isclose(abs(np.remainder(phi[1] - phi[0] + np.pi, 2 * np.pi) - np.pi), np.pi / 2):
+        return f"circle, r = {a[0]:g} m, {w[0]:g} rad/s"
+    return (f"sinusoids, a = ({', '.join(f'{v:g}' for v in a)}) m, "
+            f"ω = ({', '.join(f'{v:g}' for v in w)}) rad/s")
 
 
 def _controller_label(results: Results) -> str:
@@ -89,21 +111,27 @@ def _limits(*arrays: np.ndarray) -> tuple[float, float]:
 def tracking_figure(results: Results, label: str = "", baseline: Results | None = None) -> Figure:
     """(a) trajectory tracking, (b) task-space error e(t), (c) subtask error e_N(t).
 
-    The limits of (a) come from the desired path and ``results``; ``baseline`` (another run on
+    The limits of (a) come from the desired path and ``results`` (the desired path alone when
+    ``results`` stopped early: a diverged run never sets them); ``baseline`` (another run on
     the same reference, e.g. one that diverges) is drawn clipped to them."""
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     ax = axes[0]
     z, zd = results["z"], results["z_d"]
     i, j = _plane(zd)
     names = "xyz"
+    own = [z] if results.completed else []
+    xlim, ylim = _limits(zd[:, i], *(a[:, i] for a in own)), _limits(zd[:, j], *(a[:, j] for a in own))
+
+    def clipped(path: np.ndarray) -> str:
+        x, y = path[:, i], path[:, j]
+        leaves = np.any((x < xlim[0]) | (x > xlim[1]) | (y < ylim[0]) | (y > ylim[1]))
+        return " (clipped)" if leaves else ""
+
     ax.plot(zd[:, i], zd[:, j], "k--", lw=1.2, label=_reference_label(results))
-    ax.plot(z[:, i], z[:, j], "C0", lw=1.0, label=_controller_label(results))
-    xlim, ylim = _limits(zd[:, i], z[:, i]), _limits(zd[:, j], z[:, j])
+    ax.plot(z[:, i], z[:, j], "C0", lw=1.0, label=_controller_label(results) + clipped(z))
     if baseline is not None:
         bz = baseline["z"]
-        leaves = bool(np.any((bz[:, i] < xlim[0]) | (bz[:, i] > xlim[1]) | (bz[:, j] < ylim[0]) | (bz[:, j] > ylim[1])))
-        ax.plot(bz[:, i], bz[:, j], "C3", lw=0.8, alpha=0.7,
-                label=_controller_label(baseline) + (" (clipped)" if leaves else ""))
+        ax.plot(bz[:, i], bz[:, j], "C3", lw=0.8, alpha=0.7, label=_controller_label(baseline) + clipped(bz))
     ax.set_xlim(*xlim), ax.set_ylim(*ylim)
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel(f"{names[i]} [m]"), ax.set_ylabel(f"{names[j]} [m]")

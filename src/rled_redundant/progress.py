@@ -178,8 +178,9 @@ def duration(seconds: float) -> str:
 
 
 @contextlib.contextmanager
-def every(seconds: float, beat: Callable[[], None]) -> Iterator[None]:
-    """Call ``beat()`` every ``seconds`` while the block runs, in this (the main) thread.
+def every(seconds: float, beat: Callable[[], None], *, first: float | None = None) -> Iterator[None]:
+    """Call ``beat()`` every ``seconds`` while the block runs, in this (the main) thread, the
+    first time after ``first`` seconds (default: ``seconds``).
 
     For a block that waits where nothing can wake it (a process pool's results): a timer
     signal (SIGALRM) rather than a thread, because a pool forks its workers only while this
@@ -197,7 +198,7 @@ def every(seconds: float, beat: Callable[[], None]) -> Iterator[None]:
             pass
 
     previous = signal.signal(signal.SIGALRM, handler)
-    signal.setitimer(signal.ITIMER_REAL, seconds, seconds)
+    signal.setitimer(signal.ITIMER_REAL, seconds if first is None else max(first, 1e-3), seconds)
     try:
         yield
     finally:

@@ -17,8 +17,9 @@ import numpy as np
 
 from . import metrics
 from .progress import RunBoard, activate, ended, reporter
-from .results import COMPLETED, Results
+from .results import COMPLETED, INTERRUPTED, Results
 from .scenario import PAPER_CASES, Scenario, paper_scenario, run
+from .sweep import _stop_workers
 
 __all__ = ["PAPER_TABLE3", "PAPER_TABLE2", "reproduce", "RunRecord", "table3_rows", "table2_rows",
            "format_table2", "format_table3", "write_outputs", "scenarios_for", "stop_cause", "LITERAL_CAUSE"]
@@ -38,6 +39,8 @@ PAPER_TABLE2 = {
 CONTROLLERS = ("proposed", "baseline")
 #: [s] between two progress lines of a reproduction
 PROGRESS_EVERY = 5.0
+#: [s] after the runs start, the first of those lines (so that one comes within 5 s of the command)
+FIRST_PROGRESS = 2.0
 #: The baseline also runs on the torque-driven arm it was designed for: what ignoring the motors costs.
 TORQUE_PLANT_BASELINE = "baseline_torque"
 
@@ -124,10 +127,12 @@ def reproduce(out_dir: str | Path, *, horizon: float | None = None, variant: str
     say(f"running {len(todo)} simulations ({variant}, start {start}, {engine} engine) on {jobs} process(es): "
         f"a line every {every:g} s while they run, and one per finished run")
     found: dict[int, RunRecord] = {}
-    last = time.perf_counter()
+    last = time.perf_counter() - every + min(every, FIRST_PROGRESS)
 
     def finished(k: int, case: str, controller: str, res: Results) -> None:
         nonlocal last
+        if res.status.startswith(INTERRUPTED):  # Ctrl-C, which the run kept as its status: stop the batch
+            raise KeyboardInterrupt
         board.finish((case, controller), res.final_time)
         found[k] = _save(out, case, controller, res)
         say(_finished_line(board, len(found), found[k]))
@@ -150,19 +155,27 @@ def reproduce(out_dir: str | Path, *, horizon: float | None = None, variant: str
                     for fut in sorted(done, key=pending.get):
                         finished(pending.pop(fut), *fut.result())
                     tick()
-            except KeyboardInterrupt:  # the running runs end with the workers' Ctrl-C; start no other
-                pool.shutdown(wait=True, cancel_futures=True)
+            except KeyboardInterrupt:  # stop now: the workers too (a queued run would start), none waited for
+                _stop_workers(pool)
+                say(_interrupted_line(board, out, len(found)))
+                raise
+            except BaseException:  # a run's error ends the reproduction: without waiting for the other runs
+                _stop_workers(pool)
                 raise
     else:
-        for k, item in enumerate(todo):
-            key = item[:2]
-            board.start(key)
+        try:
+            for k, item in enumerate(todo):
+                key = item[:2]
+                board.start(key)
 
-            def report(fraction: float, key=key) -> None:
-                board.report(key, fraction)
-                tick()
+                def report(fraction: float, key=key) -> None:
+                    board.report(key, fraction)
+                    tick()
 
-            finished(k, *_one(item, report))
+                finished(k, *_one(item, report))
+        except KeyboardInterrupt:
+            say(_interrupted_line(board, out, len(found)))
+            raise
     records = [found[k] for k in sorted(found)]
     say(f"{board.stamp()} writing the tables, Figures 4–9 and summary.json to {out}")
     write_outputs(out, records)
@@ -171,6 +184,13 @@ def reproduce(out_dir: str | Path, *, horizon: float | None = None, variant: str
     say("")
     say(format_table2(records))
     return records
+
+
+def _interrupted_line(board: RunBoard, out: Path, saved: int) -> str:
+    """What a reproduction stopped by Ctrl-C leaves: the finished runs' files, no tables."""
+    kept = (f"the {saved} finished runs' results are in {out / 'runs'}" if saved else "no run had finished")
+    return (f"{board.stamp()} stopped (Ctrl-C) after {saved}/{len(board.keys)} runs: {kept}; no tables or figures "
+            "written")
 
 
 def _finished_line(board: RunBoard, collected: int, rec: RunRecord) -> str:
@@ -318,7 +338,8 @@ def format_table3(records: list[RunRecord]) -> str:
     rows = table3_rows(records)
     body = [[row["case"], *(cell(row, ctrl, i) for ctrl in CONTROLLERS for i in (1, 2))] for row in rows]
     lines = ["Table 3: L²[e] of eq. 50 over the whole run [m], ours (paper)",
-             *_grid(["case", "proposed e(1)", "proposed e(2)", "baseline e(1)", "baseline e(2)"], body)]
+             *_grid(["case", "proposed e(1)", "proposed e(2)", "baseline e(1)", "baseline e(2)"], body),
+             *_table3_notes(records)]
     torque = [row for row in rows if row["baseline_torque_plant_e1_ours"] is not None]
     if torque:
         parts = []
@@ -348,6 +369,25 @@ def format_table3(records: list[RunRecord]) -> str:
     for cause, runs in causes.items():
         lines.append(f"  why ({', '.join(runs)}): {cause}.")
     return "\n".join(lines)
+
+
+def _table3_notes(records: list[RunRecord]) -> list[str]:
+    """A line for the difference of our proposed controller's L²[e] from the paper's (its
+    completed runs): how many times below, and why (docs/paper-fidelity.md, "Our Table 3")."""
+    runs = [r for r in records if r.controller == "proposed" and r.results.completed]
+    ratios = [paper / ours for r in runs for paper, ours in zip(PAPER_TABLE3[r.case]["proposed"],
+                                                                 metrics.l2_per_coordinate(r.results)) if ours > 0]
+    if not ratios or min(ratios) < 1.5:
+        return []
+    scenario = [r.results.config.get("scenario", {}) or {} for r in runs]
+    on_path = all((s.get("initial", {}) or {}).get("kind", "on_path") == "on_path" for s in scenario)
+    horizon = max(r.results.final_time for r in runs)
+    over = "" if abs(horizon - 20.0) < 1e-9 else f" (over {horizon:g} s; the paper's over 20 s)"
+    start = ("; these runs start on the path, and from rest 5 cm off it (--start rest_offset) ours are larger"
+             if on_path else "")
+    return [f"Our proposed controller's L²[e] is {_spread(ratios, 1)}× below the paper's{over}: the paper leaves its "
+            "scenario partly open (friction values, K_d, the known model's error, the initial state)" + start
+            + "; docs/paper-fidelity.md, \"Our Table 3\"."]
 
 
 def _spread(values: list[float], digits: int = 0) -> str:

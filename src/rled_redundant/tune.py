@@ -14,7 +14,8 @@ model's inertia there, the controller's own view of the arm — and chooses:
   no slower than the outer) while fitting the step;
 - **the motors**, when they are sized from the URDF, with a peak current and a supply that
   cover the torque the reference needs (inverse dynamics along the path, twice over);
-- **dt**: the scenario's, smaller only when its motors' electrical time constant needs it.
+- **dt**: the scenario's, smaller only when a passive mode needs it: the motors' R/L, or
+  friction's damping through the arm's inertia, λ_max(M⁻¹ ∂F/∂q̇) along the path.
 
 It writes a scenario file that ``extends`` the input with these values, each with its reason
 in a comment, and checks the result with a short run and its verdict (with the step check).
@@ -23,6 +24,7 @@ in a comment, and checks the result with a short run and its verdict (with the s
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -358,11 +360,15 @@ def tune_and_check(scenario, *, target: float = 5e-3, horizon: float = 2.0, halv
         tuning = tune(scenario, dt=dt)
         dt = tuning.scenario.simulation.dt
         check = tuning.scenario.replace(**{"simulation.horizon": min(horizon, scenario.simulation.horizon)})
+        started = time.perf_counter()
+        say(f"dt = {dt:g} s: checking by a {check.simulation.horizon:g} s run and the step check (its first "
+            "second at dt and dt/2) …")
         results = run(check, engine=engine, check_step=True)
-        l2 = l2_per_coordinate(results, 1.0) if results.final_time > 1.0 else l2_per_coordinate(results)
+        late = results.final_time > 1.0
+        l2 = l2_per_coordinate(results, 1.0) if late else l2_per_coordinate(results)
         checked = Checked(tuning, results, l2, results.verdict)
-        say(f"dt = {dt:g} s: {results.verdict['level']}, L²[e] after 1 s "
-            f"{', '.join(f'{1e3 * x:.2f}' for x in l2)} mm")
+        say(f"dt = {dt:g} s: {results.verdict['level']}, L²[e] {'after 1 s' if late else 'over the run'} "
+            f"{_l2_text(l2, scenario.robot.task.value == 'pose')} ({time.perf_counter() - started:.1f} s)")
         for reason in results.verdict["reasons"]:
             say(f"    {reason['severity']}: {reason['message']}")
         good = results.verdict["level"] == "valid" and max(l2) <= target
@@ -373,6 +379,14 @@ def tune_and_check(scenario, *, target: float = 5e-3, horizon: float = 2.0, halv
             best = (rank, checked)
         dt = _round_down(dt / 2)
     return best[1]
+
+
+def _l2_text(l2, pose: bool) -> str:
+    """L²[e] in mm, a pose task's orientation coordinates e(4)–e(6) in mrad."""
+    values = [f"{1e3 * x:.2f}" for x in l2]
+    if pose and len(values) == 6:
+        return f"{', '.join(values[:3])} mm; {', '.join(values[3:])} mrad"
+    return f"{', '.join(values)} mm"
 
 
 # ---- the command: rled-redundant tune SCENARIO --out FILE
@@ -394,7 +408,8 @@ def add_tune_arguments(p) -> None:
                                                "the current folder); it extends the input")
     p.add_argument("--force", action="store_true", help="replace --out if it exists")
     p.add_argument("--target", type=float, default=5.0,
-                   help="the L²[e] after the first second to reach in every task coordinate [mm] (default: %(default)s)")
+                   help="the L²[e] after the first second to reach in every task coordinate [mm; mrad for a pose "
+                        "task's orientation] (default: %(default)s)")
     p.add_argument("--horizon", type=float, default=2.0,
                    help="the check run's final time [s] (default: %(default)s)")
     p.add_argument("--halvings", type=int, default=3,
