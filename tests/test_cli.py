@@ -31,6 +31,7 @@ def test_run_one_paper_case_prints_a_summary_and_writes_its_results(tmp_path, ca
     assert res.config["scenario"]["subtask"]["kind"] == "none" and res.config["engine"] == "interpreted"
     lines = out.splitlines()
     assert lines[0].startswith("paper-g1-proposed: completed at t = 0.050 s (interpreted engine, ")
+    assert re.search(r"engine, \d+\.\d s wall time\)$", lines[0])  # what the seconds are
     l2 = ", ".join(f"{1e3 * v:.2f}" for v in metrics.l2_per_coordinate(res))
     assert f"L²[e] per task coordinate (eq. 50): {l2} mm" in out
     assert f"peak |I| per motor: {', '.join(f'{v:.2f}' for v in res.peaks['I'])} A" in out
@@ -162,6 +163,52 @@ def test_scenarios_lists_the_shipped_ones(capsys):
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in lines] == list(scenario_descriptions())
     assert any(line.startswith("paper ") and scenario_descriptions()["paper"] in line for line in lines)
+
+
+def test_scenarios_says_each_ones_redundancy(capsys):
+    # each line: its arm's joints (less those locked), the task's coordinates, how many are redundant
+    assert main(["scenarios"]) == 0
+    lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()}
+    for name, shape in (("paper", "n = 3, m = 2: 1 redundant"), ("planar_4r", "n = 4, m = 2: 2 redundant"),
+                        ("panda_circle", "n = 7, m = 3: 4 redundant"), ("panda_pose", "n = 7, m = 6: 1 redundant"),
+                        ("ur5_circle", "n = 6, m = 3: 3 redundant")):
+        assert shape in lines[name], lines[name]
+    assert all(" redundant  " in line for line in lines.values())  # every one, in a column of its own
+    assert len({line.index(" redundant  ") for line in lines.values()}) == 1
+
+
+def test_a_pose_runs_summary_gives_the_orientation_error_in_mrad(tmp_path, capsys):
+    assert main(["run", "panda_pose", "--horizon", "0.02", "--out", str(tmp_path), "--quiet", *INTERPRETED]) == 0
+    out = capsys.readouterr().out
+    res = Results.load(tmp_path / "panda_pose.npz")
+    l2 = [1e3 * v for v in metrics.l2_per_coordinate(res)]
+    position, orientation = (", ".join(f"{v:.2f}" for v in part) for part in (l2[:3], l2[3:]))
+    assert f"  L²[e] per task coordinate (eq. 50): {position} mm; {orientation} mrad\n" in out
+
+
+def test_compile_says_that_a_long_step_goes_on(monkeypatch, capsys):
+    # a step of a compile (the C library, numba) can take minutes on a busy machine: never silent that long
+    import time
+
+    from rled_redundant import accel, cli
+
+    monkeypatch.setattr(cli, "COMPILE_BEAT", 0.2)
+    monkeypatch.setattr(accel, "available", lambda: (True, ""))
+    monkeypatch.setattr(accel, "status", lambda comp: "missing")
+    monkeypatch.setattr(accel.native, "build", lambda log=None: None)  # (the C library there already)
+
+    def slow_compile(comp, options=None, log=None):
+        log("building the C library (once, about 20 s)")
+        time.sleep(0.7)
+
+    monkeypatch.setattr(accel, "compile", slow_compile)
+    assert main(["compile", "paper"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("[1/1] paper: compiling (")
+    assert lines[1] == "    building the C library (once, about 20 s)"
+    going = lines[2:]
+    assert 2 <= len(going) <= 4, lines
+    assert all(re.fullmatch(r"    … still going: \d+ s on this step, \d+ s in all", line) for line in going), going
 
 
 def test_argument_errors_exit_with_usage(capsys):

@@ -5,6 +5,7 @@ every file that is not a results file of the tool with a ResultsError saying wha
 from __future__ import annotations
 
 import json
+import os
 import zipfile
 
 import numpy as np
@@ -112,6 +113,17 @@ def test_a_save_that_fails_leaves_the_old_file_whole(tmp_path, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.npz"]
 
 
+def test_a_saved_file_gets_the_mode_of_any_new_file_not_0600(tmp_path):
+    """The atomic save's temporary file becomes the results file: it must not keep a private
+    mode (mkstemp's 0600) that the old in-place np.savez never gave."""
+    old = os.umask(0o022)
+    try:
+        path = Results(t=np.zeros(1), signals={"q": np.zeros((1, 3))}).save(tmp_path / "run.npz")
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == 0o644
+
+
 def test_the_file_says_what_wrote_it(saved):
     with np.load(saved, allow_pickle=False) as data:
         meta = json.loads(str(data["meta"]))
@@ -150,6 +162,9 @@ def bad_file(tmp_path, saved, kind):
         np.savez(path, meta=np.array("{not json"), t=np.zeros(2))
     elif kind == "metadata without status":
         np.savez(path, meta=np.array(json.dumps({"config": {}})), t=np.zeros(2))
+    elif kind == "an array of strings":
+        np.savez(path, meta=np.array(json.dumps({"config": {}, "status": COMPLETED})), t=np.zeros(3),
+                 signal__q=np.array(["a", "b", "c"]))
     return path
 
 
@@ -164,6 +179,7 @@ def bad_file(tmp_path, saved, kind):
     ("a zip of other files", r"not a results file of rled_redundant \(no metadata\)"),
     ("metadata that is not JSON", r"cannot be read as a results file"),
     ("metadata without status", r"its metadata is incomplete \(no config or status\)"),
+    ("an array of strings", r"its array 'q' holds <U1 values, not numbers"),
 ])
 def test_the_loader_refuses_what_is_not_a_results_file(tmp_path, saved, kind, match):
     path = bad_file(tmp_path, saved, kind)

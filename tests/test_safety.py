@@ -24,7 +24,7 @@ import pytest
 from rled_redundant import sweep as sweep_module
 from rled_redundant.cli import main
 from rled_redundant.engine import simulate
-from rled_redundant.exceptions import SingularMassMatrixError
+from rled_redundant.exceptions import RledError, ScenarioError, SingularMassMatrixError
 from rled_redundant.model import RobotModel
 from rled_redundant.results import Results
 from rled_redundant.scenario import build, load_scenario, paper_scenario
@@ -481,7 +481,7 @@ def test_ctrl_c_during_run_saves_the_samples_with_status_interrupted(tmp_path, c
         raise KeyboardInterrupt
 
     monkeypatch.setattr(engine_simulate, "simulate", lambda *a, **k: real(*a, **{**k, "progress": ctrl_c}))
-    assert main(["run", "--horizon", "0.3", "--out", str(tmp_path), "--engine", ENGINE, "--quiet"]) == 1
+    assert main(["run", "--horizon", "0.3", "--out", str(tmp_path), "--engine", ENGINE, "--quiet"]) == 130  # as any Ctrl-C
     results = Results.load(tmp_path / "paper-g1-proposed.npz")
     assert results.status == "interrupted at t = 0.250 s (Ctrl-C)" and results.t.size == 250
     assert "the run interrupted at t = 0.250 s (Ctrl-C); the 250 samples before that are in" in capsys.readouterr().err
@@ -516,3 +516,341 @@ def test_a_comment_only_scenario_is_refused(tmp_path, capsys):
     scenario.write_text("# nothing here yet\n")
     assert main(["run", str(scenario), "--out", str(tmp_path), "--engine", ENGINE, "--quiet"]) == 2
     assert "has no tables" in capsys.readouterr().err and not list(tmp_path.glob("*.npz"))
+
+
+# ---- the audit of #16 (notes/issue16_audit.md): each case as a user meets it
+
+
+def one_error_line(err: str) -> str:
+    """The message of a command that failed: one line, ``rled-redundant: error: …``, no traceback."""
+    assert err.startswith("rled-redundant: error: ") and err.count("\n") == 1 and "Traceback" not in err, err
+    return err[len("rled-redundant: error: "):].strip()
+
+
+@pytest.mark.parametrize(("table", "message"), [
+    ('[controller]\ngamma_W = "1.0"', "controller.gamma_W = '1.0': a string is not a number"),
+    ('[controller.network]\nnodes = "5"', "controller.network.nodes = '5': give a whole number."),
+    ("[controller.network]\nnodes = 5.5", "controller.network.nodes = 5.5: give a whole number."),
+    ("[simulation]\nlog_every = 2.5", "simulation.log_every = 2.5: give a whole number."),
+    ("[simulation]\nhorizon = inf", "simulation.horizon = inf [s]: every entry must be positive and finite."),
+    ("[simulation]\nhorizon = 1e15", "simulation: horizon / dt = 1e+18 steps; give a shorter horizon"),
+    ('[controller]\nK1 = "100"', "controller.K1 = '100': a string is not a number"),
+    ("[simulation]\nmax_current = nan", "simulation.max_current = nan [A]: every entry must be positive and finite."),
+    ("[motors]\ninductance = [5.0, 5.0]", "motors.inductance has shape (2,) but needs (3,) (n) for this arm"),
+    ("[motors]\ninductance = inf", "motors.inductance = inf [H]: every entry must be positive and finite."),
+    ("[plant]\nviscous_friction = nan",
+     "plant.viscous_friction = nan [N·m·s/rad]: every entry must be >= 0 and finite."),
+    ("[reference]\ncenter = [nan, 0.57]", "reference.center = [nan, 0.57] [m]: every entry must be finite."),
+])
+def test_each_bad_value_of_the_issue_is_one_line_naming_its_key(tmp_path, capsys, table, message):
+    scenario = tmp_path / "bad.toml"
+    scenario.write_text(f'extends = "paper"\n{table}\n')
+    out = tmp_path / "out"
+    assert main(["run", str(scenario), "--horizon", "0.01", "--out", str(out), "--engine", ENGINE, "--quiet"]) == 2
+    text = one_error_line(capsys.readouterr().err)
+    assert text.startswith(message), text
+    assert "Jacobian" not in text and "out of reach" not in text
+    assert not out.exists()  # the scenario is checked before --out is made: a bad one leaves nothing
+
+
+@pytest.mark.parametrize(("flags", "message"), [
+    (["--seed", "-1"], "--seed -1: give a seed of 0 or more."),
+    (["--seed", "1", "--workers", "0"], "--workers 0: give 1 or more processes (or leave it out: every core)."),
+    (["--seed", "1", "--workers", "-2"], "--workers -2: give 1 or more processes (or leave it out: every core)."),
+])
+def test_cli_sweep_refuses_a_negative_seed_and_fewer_than_one_worker(tmp_path, capsys, flags, message):
+    assert main(["sweep", "paper", "--runs", "1", *flags, "--out", str(tmp_path / "s"), "--quiet"]) == 2
+    assert one_error_line(capsys.readouterr().err) == message
+    assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"seed": -1}, r"seed is a whole number >= 0 .*got -1"),
+    ({"seed": 1.5}, r"seed is a whole number >= 0 .*got 1\.5"),
+    ({"seed": 1, "workers": 0}, r"workers is the number of local processes, >= 1 .*got 0"),
+    ({"seed": 1, "workers": -2}, r"workers is the number of local processes, >= 1 .*got -2"),
+])
+def test_sweep_refuses_a_negative_seed_and_fewer_than_one_worker_before_any_run(tmp_path, kwargs, match):
+    with pytest.raises(SweepError, match=match):  # not all cores for 0, one for -2, NumPy's error for -1
+        sweep("paper", 1, horizon=HORIZON, out=tmp_path / "s", progress=None, engine=ENGINE, **kwargs)
+    assert not (tmp_path / "s").exists()
+
+
+def test_reproduce_refuses_fewer_than_one_job(tmp_path, capsys):
+    for jobs in ("0", "-3"):
+        assert main(["reproduce", "--jobs", jobs, "--horizon", "0.01", "--out", str(tmp_path / "r")]) == 2
+        assert one_error_line(capsys.readouterr().err) == (f"--jobs {jobs}: give 1 or more processes (or leave it "
+                                                            "out: one per core).")
+    assert not (tmp_path / "r").exists()
+
+
+def test_reproduce_never_replaces_an_earlier_reproduction_without_force(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "r"
+    (out / "runs").mkdir(parents=True)
+    (out / "summary.json").write_text('{"earlier": true}')
+    assert main(["reproduce", "--horizon", "0.01", "--out", str(out)]) == 2
+    assert one_error_line(capsys.readouterr().err) == (
+        f"--out {out} holds an earlier reproduction (summary.json, runs); pass --force to replace it, or --out "
+        "another folder.")
+    assert (out / "summary.json").read_text() == '{"earlier": true}'  # untouched
+    calls = []
+    monkeypatch.setattr("rled_redundant.reproduction.reproduce", lambda *a, **k: calls.append(a) or [])
+    assert main(["reproduce", "--horizon", "0.01", "--out", str(out), "--force"]) == 0
+    assert calls and str(calls[0][0]) == str(out)
+
+
+@pytest.mark.parametrize("target", ["file", "read-only folder"])
+def test_sweep_out_that_cannot_take_the_table_is_a_clear_error_before_any_run(tmp_path, capsys, monkeypatch, target):
+    out = tmp_path / "out"
+    if target == "file":
+        out.write_text("")
+    else:
+        out.mkdir()
+        real = os.access
+        monkeypatch.setattr(os, "access", lambda p, mode, **kw: Path(p) != out and real(p, mode, **kw))
+    monkeypatch.setattr(sweep_module, "run_draw", lambda *a: pytest.fail("no run for an --out that cannot be written"))
+    assert main(["sweep", "paper", "--runs", "1", "--seed", "1", "--out", str(out), "--quiet"]) == 2
+    text = one_error_line(capsys.readouterr().err)
+    assert text == (f"--out {out}: is a file, not a folder; give a folder for the results." if target == "file" else
+                    f"--out {out}: the folder is not writable; give a folder you can write.")
+
+
+def test_run_out_that_is_read_only_is_said_before_the_run(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: Path(p) != out and real(p, mode, **kw))
+    engine_simulate = sys.modules["rled_redundant.engine.simulate"]
+    monkeypatch.setattr(engine_simulate, "simulate", lambda *a, **k: pytest.fail("no run for a read-only --out"))
+    assert main(["run", "--horizon", "0.01", "--out", str(out), "--engine", ENGINE, "--quiet"]) == 2
+    assert one_error_line(capsys.readouterr().err) == (f"--out {out}: the folder is not writable; give a folder "
+                                                        "you can write.")
+
+
+@pytest.mark.parametrize(("name", "file"), [("../escaped", "escaped.npz"), ("", "run.npz"), ("...", "run.npz"),
+                                            ("/tmp/elsewhere/abs", "tmp_elsewhere_abs.npz")])
+def test_a_scenario_name_that_is_a_path_or_empty_still_names_a_file_inside_out(tmp_path, name, file):
+    scenario = tmp_path / "named.toml"
+    scenario.write_text(f'extends = "paper"\nname = "{name}"\n')
+    out = tmp_path / "deep" / "out"
+    assert main(["run", str(scenario), "--horizon", "0.01", "--out", str(out), "--engine", ENGINE, "--quiet"]) == 0
+    assert [p.name for p in out.iterdir()] == [file]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["deep", "named.toml"]
+
+
+def test_two_variants_of_the_paper_do_not_replace_each_others_results(tmp_path, capsys):
+    for name, gain in (("a", 50.0), ("b", 80.0)):
+        (tmp_path / f"{name}.toml").write_text(f'extends = "paper"\n[controller]\nK1 = {gain}\n')
+    args = ["--horizon", "0.01", "--out", str(tmp_path / "out"), "--engine", ENGINE, "--quiet"]
+    assert main(["run", str(tmp_path / "a.toml"), *args]) == 0
+    first = (tmp_path / "out" / "paper.npz").read_bytes()
+    capsys.readouterr()
+    assert main(["run", str(tmp_path / "b.toml"), *args]) == 2
+    assert "paper.npz exists (an earlier run); pass --force" in one_error_line(capsys.readouterr().err)
+    assert (tmp_path / "out" / "paper.npz").read_bytes() == first
+
+
+def test_replay_html_onto_a_results_file_is_refused_and_the_run_kept(tmp_path, saved_run, capsys, monkeypatch):
+    from rled_redundant import replay
+
+    monkeypatch.setattr(replay, "_server", lambda *a, **k: pytest.fail("no page for a target that is a run"))
+    run = tmp_path / "run.npz"
+    run.write_bytes(saved_run.read_bytes())
+    for target in (run, tmp_path / "other.npz"):  # the results file itself, or another run
+        if target != run:
+            target.write_bytes(saved_run.read_bytes())
+        assert main(["replay", str(run), "--html", str(target)]) == 2
+        assert one_error_line(capsys.readouterr().err) == (
+            f"--html {target} is a results file (an .npz archive), which the page would replace; give the HTML "
+            f"file to write, e.g. {target.with_suffix('.html')}.")
+        assert target.read_bytes() == saved_run.read_bytes()
+
+
+@linux_only
+def test_a_closed_pipe_ends_a_command_quietly():
+    """``rled-redundant scenarios | head -1``: the reader going away is no internal error."""
+    proc = subprocess.Popen([sys.executable, "-m", "rled_redundant.cli", "scenarios"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()
+    _, err = proc.communicate(timeout=60)
+    assert err.decode() == "" and proc.returncode == 141
+
+
+def test_ctrl_c_while_the_commands_load_is_one_line(monkeypatch, capsys):
+    from rled_redundant import cli
+
+    def ctrl_c():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "build_parser", ctrl_c)
+    try:
+        code = main(["run"])
+    except KeyboardInterrupt:
+        pytest.fail("Ctrl-C while the commands load reached the user as a KeyboardInterrupt traceback")
+    assert code == 130
+    assert capsys.readouterr().err == "\nrled-redundant: interrupted (Ctrl-C).\n"
+
+
+def test_ctrl_c_while_a_run_is_judged_keeps_the_run(tmp_path, capsys, monkeypatch):
+    from rled_redundant import scenario as scenario_module
+
+    def ctrl_c(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(scenario_module, "judge_run", ctrl_c)
+    assert main(["run", "--horizon", "0.05", "--out", str(tmp_path), "--engine", ENGINE, "--quiet", "--check-step"]) \
+        == 130
+    path = tmp_path / "paper-g1-proposed.npz"
+    results = Results.load(path)
+    assert results.completed and results.t.size == 51 and results.verdict is None
+    assert capsys.readouterr().err == (f"\nrled-redundant: interrupted (Ctrl-C) while judging the run; the run "
+                                       f"(completed, 51 samples) is in {path}, without a verdict.\n")
+
+
+def test_a_file_named_like_a_shipped_scenario_does_not_shadow_it(tmp_path, monkeypatch, capsys):
+    shipped = load_scenario("paper")
+    (tmp_path / "paper").write_text("[controller]\nK1 = 1.0\n")  # a file without .toml, where we are
+    monkeypatch.chdir(tmp_path)
+    assert load_scenario("paper") == shipped and paper_scenario("g1").controller.gains.K1 != 1.0
+    assert load_scenario("./paper").controller.gains.K1 == 1.0  # the file, when named as one
+    assert main(["run", "--horizon", "0.01", "--out", "out", "--engine", ENGINE, "--quiet", "--json"]) == 0
+    assert Results.load(tmp_path / "out" / "paper-g1-proposed.npz").config["scenario"]["controller"]["K1"] != 1.0
+
+
+def test_an_extends_path_is_never_taken_from_the_current_folder(tmp_path, monkeypatch):
+    study, here = tmp_path / "study", tmp_path / "here"
+    study.mkdir()
+    here.mkdir()
+    (here / "base.toml").write_text('extends = "paper"\nname = "the wrong base"\n')
+    (study / "child.toml").write_text('extends = "base.toml"\n')
+    monkeypatch.chdir(here)
+    with pytest.raises(ScenarioError, match=f"extends = 'base.toml', but {study / 'base.toml'} does not exist"):
+        load_scenario(study / "child.toml")
+    (study / "base.toml").write_text('extends = "paper"\nname = "the base beside it"\n')
+    assert load_scenario(study / "child.toml").name == "the base beside it"
+
+
+def test_a_urdf_of_any_suffix_is_found_beside_the_scenario_not_here(tmp_path, monkeypatch):
+    study, here = tmp_path / "study", tmp_path / "here"
+    study.mkdir()
+    here.mkdir()
+    (study / "arm.xml").write_text(planar_arm_urdf(PAPER_3R))
+    (here / "arm.xml").write_text("not a URDF")
+    (study / "mine.toml").write_text('extends = "paper"\n[robot]\nurdf = "arm.xml"\n')
+    monkeypatch.chdir(here)
+    assert build(load_scenario(study / "mine.toml")).true_model.source == str(study / "arm.xml")
+
+
+def test_a_scenario_of_empty_tables_is_refused(tmp_path, capsys):
+    scenario = tmp_path / "headers.toml"
+    scenario.write_text("name = 'mine'\n[simulation]\n[controller]\n")
+    assert main(["run", str(scenario), "--out", str(tmp_path / "out"), "--engine", ENGINE, "--quiet"]) == 2
+    assert one_error_line(capsys.readouterr().err).startswith(f"{scenario} has no tables ([robot], [controller], …) "
+                                                              "or only empty ones")
+    assert not (tmp_path / "out").exists()
+
+
+def test_compile_remakes_a_damaged_c_library_even_when_the_forms_are_ready(monkeypatch, capsys):
+    """Runs say "`rled-redundant compile` rebuilds it" of a damaged C library: the command must,
+    though the configuration's form is marked ready (it used to print "ready" and stop)."""
+    from rled_redundant import accel
+
+    made = []
+    monkeypatch.setattr(accel, "available", lambda: (True, ""))
+    monkeypatch.setattr(accel, "status", lambda comp: "ready")
+    monkeypatch.setattr(accel.native, "build", lambda log=print: made.append(log) or Path("lib.so"))
+    assert main(["compile", "paper"]) == 0
+    assert len(made) == 1 and "paper: ready" in capsys.readouterr().err
+
+
+def test_an_unwritable_compile_cache_is_said_once_and_the_run_goes_interpreted(tmp_path, capsys, monkeypatch):
+    """numba keeps nothing in a cache it cannot write: a ready form would be compiled anew, for
+    minutes, without a word (what a read-only package folder did before the cache moved)."""
+    from rled_redundant import accel
+
+    pytest.importorskip("numba")
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    monkeypatch.setenv("RLED_REDUNDANT_CACHE", str(cache))
+    monkeypatch.setenv("RLED_REDUNDANT_COMPILE", "1")  # (restored after the test: the command turns it off)
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: Path(p) != cache and real(p, mode, **kw))
+    real_prepare, started = accel.prepare_in_background, []
+    monkeypatch.setattr(accel, "prepare_in_background", lambda *a, **k: started.append(real_prepare(*a, **k)))
+    assert main(["run", "--horizon", "0.01", "--out", str(tmp_path / "out")]) == 0
+    assert started == [None] and not list(cache.iterdir())  # nothing made in that cache
+    err = capsys.readouterr().err
+    assert (f"rled-redundant: note: the compile cache {cache} is not writable, so the compiled path is off for "
+            "this command and its runs are interpreted") in err
+    assert Results.load(tmp_path / "out" / "paper-g1-proposed.npz").config["engine"] == "interpreted"
+    monkeypatch.setenv("RLED_REDUNDANT_COMPILE", "1")
+    assert main(["run", "--horizon", "0.01", "--out", str(tmp_path / "out2"), "--engine", "compiled"]) == 2
+    assert one_error_line(capsys.readouterr().err) == (f"the compile cache {cache} is not writable: set "
+                                                        "RLED_REDUNDANT_CACHE to a folder you can write.")
+
+
+def test_ctrl_c_in_the_step_check_is_an_interruption_not_a_verdict(monkeypatch):
+    """--check-step reruns the first second; the engine makes Ctrl-C there the rerun's status,
+    which the verdict took for a step that moves e by inf % ("invalid"), the command then exiting 0."""
+    from rled_redundant import scenario as scenario_module
+
+    setup = build(paper_scenario("g1").replace(**{"simulation.horizon": 0.02}))
+    results = simulate(setup.system, setup.scenario.simulation, config=setup.config, engine=ENGINE)
+
+    def ctrl_c_in_the_rerun(system, options, **kwargs):  # what the engine returns when Ctrl-C comes mid-run
+        return Results(t=results.t[:5], signals={k: v[:5] for k, v in results.signals.items()},
+                       status="interrupted at t = 0.004 s (Ctrl-C)")
+
+    monkeypatch.setattr(scenario_module, "simulate", ctrl_c_in_the_rerun)
+    with pytest.raises(KeyboardInterrupt):
+        scenario_module.judge_run(setup, results, engine=ENGINE, check_step=True)
+
+
+def test_a_scenario_that_is_not_text_or_an_empty_name_is_one_line(tmp_path, capsys):
+    binary = tmp_path / "bin.toml"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    assert main(["run", str(binary), "--out", str(tmp_path / "out"), "--engine", ENGINE, "--quiet"]) == 2
+    assert one_error_line(capsys.readouterr().err) == f"{binary} is not a scenario file: not text (UTF-8), as a TOML " \
+                                                      "file is."
+    assert main(["run", "", "--out", str(tmp_path / "out"), "--engine", ENGINE, "--quiet"]) == 2  # not the paper
+    assert one_error_line(capsys.readouterr().err).startswith("No shipped scenario '' and no such file.")
+    assert not (tmp_path / "out").exists()
+
+
+def test_every_error_is_one_line_and_debug_shows_its_traceback(tmp_path, capsys, monkeypatch):
+    from rled_redundant import cli
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[simulation]\nhorizon = inf\n")
+    assert main(["run", str(bad), "--quiet"]) == 2
+    one_error_line(capsys.readouterr().err)
+    with pytest.raises(RledError, match="simulation.horizon = inf"):  # --debug: the exception and its traceback
+        main(["--debug", "run", str(bad), "--quiet"])
+
+    def bug(args):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "_cmd_scenarios", bug)
+    assert main(["scenarios"]) == 2
+    assert capsys.readouterr().err == ("rled-redundant: internal error: RuntimeError: a bug (run again with --debug "
+                                       "for the traceback, and please report it)\n")
+    with pytest.raises(RuntimeError, match="a bug"):
+        main(["--debug", "scenarios"])
+
+
+def test_a_base_scenarios_paths_are_relative_to_the_base_not_to_the_file_extending_it(tmp_path, monkeypatch):
+    study, other = tmp_path / "study", tmp_path / "other"
+    study.mkdir()
+    other.mkdir()
+    (study / "arm.urdf").write_text(planar_arm_urdf(PAPER_3R))
+    (study / "laws.py").write_text("def hold(q, v, known, p):\n    return -p.gain * q, -p.gain * v\n")
+    (study / "base.toml").write_text('extends = "paper"\n[robot]\nurdf = "arm.urdf"\n'
+                                     '[subtask]\nkind = "laws.py:hold"\ngain = 1.0\n')
+    (other / "arm.urdf").write_text("not a URDF")  # decoys beside the file that extends it
+    (other / "laws.py").write_text("raise RuntimeError('the wrong laws.py')\n")
+    (other / "child.toml").write_text('extends = "../study/base.toml"\nname = "child"\n')
+    monkeypatch.chdir(other)
+    scenario = load_scenario(other / "child.toml")
+    assert build(scenario).true_model.source == str(study / "arm.urdf")
+    assert scenario.subtask.kind == f"{study / 'laws.py'}:hold"
+    assert load_scenario(study / "base.toml").to_dict()["robot"]["urdf"] == "arm.urdf"  # in its own folder: as written

@@ -21,11 +21,14 @@ __all__ = ["main", "build_parser"]
 
 #: [s] between two progress lines of a command whose runs go on elsewhere (reproduce, sweep)
 PROGRESS_EVERY = 5.0
+#: [s] after a sweep's start, its first progress line (so that one comes within 5 s of the command)
+FIRST_PROGRESS = 2.0
 
 DESCRIPTION = (
     "Simulate and control rigid-link electrically driven redundant arms: reproduce the paper's "
     "section 7 (reproduce), run any scenario (run) of those shipped (scenarios) or your own, sweep "
-    "perturbed plants (sweep), size gains and step for a new arm (tune), replay a run in the browser "
+    "perturbed plants (sweep), set the scheme beside a PI cascade at sample rates with real sensors "
+    "(compare), size gains and step for a new arm (tune), replay a run in the browser "
     "(replay), and compile configurations ahead of their runs (compile). 'rled-redundant COMMAND --help' "
     "gives each command's options.")
 
@@ -68,10 +71,46 @@ def _output_folder(out: str) -> Path:
     return path
 
 
+def _unwritable_cache() -> str | None:
+    """Why the compile cache cannot be used, or None: numba keeps nothing in a folder it cannot
+    write, and would then compile every law anew at each run (minutes), without a word."""
+    from .accel import native
+
+    root = native.cache_dir()
+    where = root
+    while not where.exists() and where != where.parent:  # a cache not made yet: where it would be made
+        where = where.parent
+    for folder in [where, *(root / sub for sub in ("native", "laws", "compiled") if (root / sub).is_dir())]:
+        if not (folder.is_dir() and os.access(folder, os.W_OK | os.X_OK)):
+            return f"the compile cache {root} is not writable" + ("" if folder == root else f" ({folder} is not)")
+    return None
+
+
+def _compile_cache_checked(args) -> None:
+    """A command that may take the compiled path, with a compile cache it cannot write: an error
+    when the compiled path is asked for (--engine compiled, compile), else the path turned off for
+    this command and its workers, said in one line."""
+    from . import accel
+
+    engine = getattr(args, "engine", None)
+    if (args.command != "compile" and engine in (None, "interpreted")) or not accel.available()[0]:
+        return
+    why = _unwritable_cache()
+    if why is None:
+        return
+    if args.command == "compile" or engine == "compiled":
+        raise RledError(f"{why}: set RLED_REDUNDANT_CACHE to a folder you can write.")
+    os.environ["RLED_REDUNDANT_COMPILE"] = "0"  # (read by the workers of a sweep too)
+    if not getattr(args, "quiet", False):
+        print(f"rled-redundant: note: {why}, so the compiled path is off for this command and its runs are "
+              "interpreted (numba would compile every law anew, for minutes); set RLED_REDUNDANT_CACHE to a folder "
+              "you can write.", file=sys.stderr)
+
+
 def _scenario_for(args):
     from .scenario import load_scenario, paper_scenario
 
-    name = args.scenario or "paper"
+    name = "paper" if args.scenario is None else args.scenario  # ("" is no scenario, not the paper)
     is_paper = name == "paper"
     if not is_paper:
         for flag, value in (("--case", args.case), ("--variant", args.variant)):
@@ -104,12 +143,12 @@ def _cmd_run(args) -> int:
     from .scenario import build, judge_run
     from .verdict import fit
 
-    out = _output_folder(args.out)
     scenario = _scenario_for(args)
-    path = out / f"{_safe_name(scenario.name)}.npz"
-    if path.exists() and not args.force:
+    path = Path(args.out) / f"{_safe_name(scenario.name)}.npz"
+    if path.is_file() and not args.force:
         raise RledError(f"{path} exists (an earlier run); pass --force to replace it, or --out another folder.")
     setup = build(scenario)
+    _output_folder(args.out)  # before the run, after the checks: a bad scenario leaves no folder behind
     if not args.quiet:  # gains and step that do not fit: said before the run, not only after it
         for reason in fit(setup, scenario.verdict):
             print(f"rled-redundant: {reason.severity}: {reason.message}", file=sys.stderr)
@@ -130,8 +169,14 @@ def _cmd_run(args) -> int:
                        progress=_progress_bar(scenario.name, args.quiet))
     if not args.quiet:
         print(file=sys.stderr)
-    results.verdict = judge_run(setup, results, engine=results.config.get("engine", engine),
-                                check_step=args.check_step).to_dict()
+    try:
+        results.verdict = judge_run(setup, results, engine=results.config.get("engine", engine),
+                                    check_step=args.check_step).to_dict()
+    except KeyboardInterrupt:  # (--check-step reruns the first second twice): the run itself is kept, unjudged
+        saved = results.save(path)
+        print(f"\nrled-redundant: interrupted (Ctrl-C) while judging the run; the run ({results.status}, "
+              f"{results.t.size} samples) is in {saved}, without a verdict.", file=sys.stderr)
+        return 130
     saved = results.save(path)
     summary = metrics.summary(results)
     cause = _known_cause(args, results.status)
@@ -139,10 +184,13 @@ def _cmd_run(args) -> int:
         print(json.dumps({"scenario": scenario.name, **summary, **({"cause": cause} if cause else {}),
                           "verdict": results.verdict, "results": str(saved)}, indent=2))
     else:
-        print(_human_summary(scenario.name, summary, saved, cause, results.verdict))
+        print(_human_summary(scenario.name, summary, saved, cause, results.verdict,
+                             pose=scenario.robot.task.value == "pose"))
     if not results.completed:
         print(f"rled-redundant: the run {results.status}; the {results.t.size} samples before that are in {saved}.",
               file=sys.stderr)
+    if results.status.startswith("interrupted"):  # (results.INTERRUPTED)
+        return 130  # Ctrl-C, as everywhere: the samples are kept
     return 0 if results.completed else 1
 
 
@@ -158,15 +206,22 @@ def _known_cause(args, status: str) -> str | None:
     return LITERAL_CAUSE if args.variant == "literal" else None
 
 
-def _human_summary(name: str, s: dict, saved: Path, cause: str | None = None, verdict: dict | None = None) -> str:
+def _human_summary(name: str, s: dict, saved: Path, cause: str | None = None, verdict: dict | None = None,
+                   pose: bool = False) -> str:
+    """The summary ``run`` prints: L²[e] in mm (and mrad for a pose task's orientation
+    coordinates, e(4)–e(6)), peaks in A and V (N·m for a torque-driven arm)."""
     def mm(values):
-        return ", ".join(f"{1e3 * v:.2f}" for v in values)
+        values = [1e3 * v for v in values]
+        if pose and len(values) == 6:
+            return (f"{', '.join(f'{v:.2f}' for v in values[:3])} mm; "
+                    f"{', '.join(f'{v:.2f}' for v in values[3:])} mrad")
+        return f"{', '.join(f'{v:.2f}' for v in values)} mm"
 
     ended = f"{s['status']} at t = {s['final_time']:.3f} s" if s["status"] == "completed" else s["status"]
-    lines = [f"{name}: {ended} ({s['engine']} engine, {s['wall_time']:.1f} s)",
-             f"  L²[e] per task coordinate (eq. 50): {mm(s['l2_e'])} mm"]
+    lines = [f"{name}: {ended} ({s['engine']} engine, {s['wall_time']:.1f} s wall time)",
+             f"  L²[e] per task coordinate (eq. 50): {mm(s['l2_e'])}"]
     if s["l2_e_after_1s"]:
-        lines.append(f"  L²[e] after the first second:       {mm(s['l2_e_after_1s'])} mm")
+        lines.append(f"  L²[e] after the first second:       {mm(s['l2_e_after_1s'])}")
     if s["peak_current"]:
         lines.append(f"  peak |I| per motor: {', '.join(f'{v:.2f}' for v in s['peak_current'])} A"
                      + (f" (after 1 s: {', '.join(f'{v:.2f}' for v in s['peak_current_after_1s'])} A)"
@@ -191,6 +246,12 @@ def _human_summary(name: str, s: dict, saved: Path, cause: str | None = None, ve
 def _cmd_reproduce(args) -> int:
     from .reproduction import reproduce
 
+    if args.jobs is not None and args.jobs < 1:
+        raise RledError(f"--jobs {args.jobs}: give 1 or more processes (or leave it out: one per core).")
+    earlier = [name for name in ("summary.json", "table3.csv", "runs") if (Path(args.out) / name).exists()]
+    if earlier and not args.force:
+        raise RledError(f"--out {args.out} holds an earlier reproduction ({', '.join(earlier)}); pass --force to "
+                        "replace it, or --out another folder.")
     _output_folder(args.out)
     records = reproduce(args.out, horizon=args.horizon, variant=args.variant, start=args.start, jobs=args.jobs,
                         engine=args.engine, every=PROGRESS_EVERY)
@@ -209,6 +270,7 @@ class _SweepLines:
         self.failed = 0
         self.tty = self.stream.isatty()
         self.open = False  # a line written on a terminal without its end
+        self.writing = False  # the runs are over and the files being written (said once)
 
     def __call__(self, event) -> None:
         row = event.row
@@ -217,6 +279,13 @@ class _SweepLines:
         self.show()
 
     def beat(self) -> None:
+        board = self.board
+        if board.keys and board.finished == len(board.keys):  # the runs are over: not the same line again
+            if not self.writing:
+                self.writing = True
+                self.note(f"sweep {board.stamp()} writing sweep.csv, sweep.parquet (with pyarrow), errors.png and "
+                          "sweep.json")
+            return
         self.show()
 
     def show(self) -> None:
@@ -275,6 +344,7 @@ def _cmd_sweep(args) -> int:
         raise RledError(f"--seed {args.seed}: give a seed of 0 or more.")
     if args.workers is not None and args.workers < 1:
         raise RledError(f"--workers {args.workers}: give 1 or more processes (or leave it out: every core).")
+    _output_folder(args.out)  # a file or a read-only folder: said before any run, not as an internal error
     lines = None if args.quiet else _SweepLines(_sweep_board(args))
     if lines is not None:
         runs, horizon = len(lines.board.keys), lines.board.horizons[0] if lines.board.keys else 0.0
@@ -286,7 +356,7 @@ def _cmd_sweep(args) -> int:
         if lines is not None:  # made active before the pool forks: its workers write on it
             stack.enter_context(lines.board.active())
             stack.callback(lines.close)
-            stack.enter_context(every(PROGRESS_EVERY, lines.beat))
+            stack.enter_context(every(PROGRESS_EVERY, lines.beat, first=min(PROGRESS_EVERY, FIRST_PROGRESS)))
         result = sweep(args.scenario, args.runs, args.seed, horizon=args.horizon, out=args.out, workers=args.workers,
                        scheduler=args.scheduler, resume=args.resume, progress=lines, engine=args.engine,
                        log=lambda line: (lines.note if lines else _note)(f"rled-redundant: {line}"))
@@ -314,16 +384,44 @@ def _cmd_compile(args) -> int:
     ok, why = accel.available()
     if not ok:
         raise RledError(f"the compiled path is not available: {why}.")
-    for i, scenario in enumerate(scenarios, start=1):
-        comp = build(scenario).composition
-        state = accel.status(comp)
-        if state == "ready":
-            print(f"[{i}/{len(scenarios)}] {scenario.name}: ready ({accel.folder(comp)})", file=sys.stderr)
-            continue
-        print(f"[{i}/{len(scenarios)}] {scenario.name}: compiling (the first about 1–2 minutes, the next faster: "
-              "they share the compiled laws)", file=sys.stderr, flush=True)
-        accel.compile(comp, scenario.simulation, log=lambda line: print(f"    {line}", file=sys.stderr, flush=True))
+    from .progress import duration, every
+
+    started = time.perf_counter()
+    said = {"at": started}  # when the last line was written: a step silent longer than that is said to go on
+
+    def say(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+        said["at"] = time.perf_counter()
+
+    def beat() -> None:
+        now = time.perf_counter()
+        if now - said["at"] >= COMPILE_BEAT:
+            say(f"    … still going: {duration(now - step['at'])} on this step, {duration(now - started)} in all")
+
+    step = {"at": started}
+
+    def log(line: str, prefix: str = "    ") -> None:
+        step["at"] = time.perf_counter()
+        say(f"{prefix}{line}")
+
+    with every(min(1.0, COMPILE_BEAT / 4), beat):
+        # the C library first, whatever the forms' state: a damaged one (its checksum) is made again, as runs say
+        accel.native.build(log=lambda line: log(line, "rled-redundant: "))
+        for i, scenario in enumerate(scenarios, start=1):
+            comp = build(scenario).composition
+            state = accel.status(comp)
+            if state == "ready":
+                say(f"[{i}/{len(scenarios)}] {scenario.name}: ready ({accel.folder(comp)})")
+                continue
+            step["at"] = time.perf_counter()
+            say(f"[{i}/{len(scenarios)}] {scenario.name}: compiling (the first about 1–2 minutes, the next faster: "
+                "they share the compiled laws)")
+            accel.compile(comp, scenario.simulation, log=log)
     return 0
+
+
+#: [s] of silence after which a compile says it goes on (a step of it can take minutes on a busy machine)
+COMPILE_BEAT = 10.0
 
 
 def _cmd_scenarios(args) -> int:
@@ -331,9 +429,25 @@ def _cmd_scenarios(args) -> int:
 
     descriptions = scenario_descriptions()
     width = max(map(len, descriptions))
+    shapes = {name: _redundancy(name) for name in descriptions}
+    shape_width = max(map(len, shapes.values()))
     for name, text in descriptions.items():
-        print(f"{name:{width}s}  {text}")
+        print(f"{name:{width}s}  {shapes[name]:{shape_width}s}  {text}")
     return 0
+
+
+def _redundancy(name: str) -> str:
+    """A shipped scenario's redundancy from its arm and task: ``n = 7, m = 3: 4 redundant``
+    (the arm's joints, less those locked; the task's coordinates); ``?`` when its arm cannot be
+    loaded here."""
+    from .scenario import _robot_model, load_scenario
+
+    try:
+        scenario = load_scenario(name)
+        model = _robot_model(scenario.robot, scenario.folder)
+    except (RledError, OSError, ImportError):
+        return "?"
+    return f"n = {model.n}, m = {model.m}: {model.n - model.m} redundant"
 
 
 _ENGINES = ["auto", "interpreted", "compiled"]
@@ -361,6 +475,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "a line per finished run, then Tables 2 and 3 beside the paper's; writes table2.csv, "
                     "table3.csv, summary.json, Figures 4–9 and every run's results in --out.")
     p.add_argument("--out", default="out/reproduction", help="output folder (default: %(default)s)")
+    p.add_argument("--force", action="store_true", help="replace an earlier reproduction in --out")
     p.add_argument("--horizon", type=float, default=None, help="final time of every run [s] (default: the "
                                                                  "scenario's 20 s)")
     p.add_argument("--variant", default="reproduction", choices=["reproduction", "literal"],
@@ -380,7 +495,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "results in --out as <scenario name>.npz. Prints a progress bar, then a summary: how the run "
                     "ended (and why, when it diverged for a known reason), L²[e] per task coordinate in mm, with "
                     "and without the first second, peak currents and voltages, the wall time and the results "
-                    "file. Exit status 0 when the run completed, 1 when it stopped early, 2 on an error.")
+                    "file. Exit status 0 when the run completed, 1 when it stopped early, 2 on an error, 130 on Ctrl-C "
+                    "(the samples up to it kept).")
     p.add_argument("scenario", nargs="?", default=None, help="scenario file or shipped name (default: paper)")
     p.add_argument("--case", choices=["g1", "g2", "g3"],
                    help="the paper's subtask case: g1 none, g2 manipulability, g3 eq. 49 (paper scenario only; "
@@ -401,7 +517,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--check-step", action="store_true",
                    help="also rerun the first second at dt and dt/2 and put what halving the step changes in the "
                         "verdict (default: off; the local error estimate is always in it)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON (SI units: m, A, V, s)")
+    p.add_argument("--json", action="store_true",
+                   help="print the summary as JSON (SI units: m, rad for a pose task's orientation, A, V, N·m, s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no notes; the summary only")
     p.set_defaults(func=_cmd_run)
 
@@ -443,6 +560,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_sweep)
 
+    from .compare import add_compare_arguments, compare_command
+
+    p = sub.add_parser(
+        "compare", help="the proposed controller beside the baseline and a PI cascade, sampled at each rate, "
+                        "with and without real sensors and a supply; table and figures",
+        description="Run the proposed controller, the paper's torque-level baseline and a classical cascade "
+                    "(computed torque with PI current loops) on the same plant, disturbances and known-model "
+                    "error: the cascade with the proposed controller's K1 and alpha, and with every gain from "
+                    "'tune' (cascade_tuned). Each runs in continuous time and sampled at each rate of a grid "
+                    "with a zero-order hold, without and with encoders, noisy current sensors, one sample of "
+                    "delay and a supply; the lowest rate at which each stays valid is found by bisection within "
+                    "10%; the known model's mass scale is swept at one rate. Prints a line every few seconds; "
+                    "writes compare.csv (a row per run, with its verdict), thresholds.csv, compare.json and "
+                    "three figures in --out. A few minutes on the compiled path (the first time, 1-4 minutes "
+                    "more to compile). Exit status 0 when every run ran, 1 when one failed with an error, 2 on "
+                    "an error.")
+    add_compare_arguments(p)
+    p.set_defaults(func=compare_command)
+
     p = sub.add_parser(
         "compile", help="make the compiled forms of scenarios now, so that their runs take the compiled path",
         description="Make the compiled forms of scenarios now (numba and a small C library over Pinocchio; the "
@@ -470,12 +606,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)  # (it imports the commands' modules: a second or so)
+    except KeyboardInterrupt:
+        print("\nrled-redundant: interrupted (Ctrl-C).", file=sys.stderr)
+        return 130
+    try:
+        _compile_cache_checked(args)
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print("\nrled-redundant: interrupted (Ctrl-C).", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the output's reader has gone (`rled-redundant scenarios | head -1`): not an error
+        with contextlib.suppress(OSError):  # and no second complaint when Python flushes stdout at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except SweepInterrupted as exc:  # Ctrl-C in a sweep: one line with the --resume hint, exit 130 as any Ctrl-C
         print(f"\nrled-redundant: {exc}", file=sys.stderr)
         return 130

@@ -33,6 +33,7 @@ import sys
 import threading
 import time
 import warnings
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -647,6 +648,9 @@ def _html_target(path: str | Path, label: str = "") -> Path:
     path = Path(path)
     if path.is_dir():
         raise ReplayError(f"{label}{path} is a folder; give the HTML file to write, e.g. {path / 'replay.html'}.")
+    if path.is_file() and zipfile.is_zipfile(path):  # e.g. the results file itself: the page would replace a run
+        raise ReplayError(f"{label}{path} is a results file (an .npz archive), which the page would replace; give "
+                          f"the HTML file to write, e.g. {path.with_suffix('.html')}.")
     for parent in path.parents:
         if parent.exists():
             if not parent.is_dir():

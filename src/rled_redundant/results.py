@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -95,7 +94,9 @@ class Results:
         arrays = {"t": self.t, "final_state": self.final_state, "meta": np.array(json.dumps(meta))}
         for prefix, attr in _GROUPS.items():
             arrays.update({f"{prefix}__{k}": np.asarray(v) for k, v in getattr(self, attr).items()})
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz.tmp")
+        # not mkstemp: its files are 0600, and a results file gets the mode (umask) any new file gets
+        tmp = path.parent / f".{path.stem}.{os.urandom(8).hex()}.npz.tmp"
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         try:
             with os.fdopen(fd, "wb") as fh:
                 # not compressed: logged trajectories are noise to zlib (5 % smaller, 0.6 s for a 20 s run)
@@ -137,6 +138,11 @@ class Results:
                         groups[_GROUPS[prefix]][key] = data[name]
                 t = data["t"]
                 final = data["final_state"] if "final_state" in data.files else np.zeros(0)
+            arrays = {"t": t, "final_state": final, **{k: v for g in groups.values() for k, v in g.items()}}
+            for name, array in arrays.items():
+                if array.dtype.kind not in "biuf":
+                    raise ResultsError(f"'{path}': its array '{name}' holds {array.dtype} values, not numbers; the "
+                                       "file was not written by rled_redundant or was edited.")
         except ResultsError:
             raise
         except ValueError as exc:

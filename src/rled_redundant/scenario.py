@@ -46,7 +46,7 @@ from .plant import (
 )
 from .redundancy import SUBTASKS, Subtask, SubtaskKind
 from .reference import REFERENCES, OrientationSpec, exp_turning, orientation_values
-from .results import Results
+from .results import INTERRUPTED, Results
 from .userlaws import is_user_kind, load_object
 from .userlaws import values as user_values
 from .sensors import SensorSpec, digital, sensor_values
@@ -373,9 +373,9 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     variant states only what it changes. Without ``extends``, every key left out takes its
     default (:mod:`rled_redundant.schema`), which is not necessarily paper.toml's."""
     data, path = _scenario_data(name_or_path, ())
-    if not any(key in data for key in SECTIONS):
-        raise ScenarioError(f"{name_or_path} has no tables ([robot], [controller], …): an empty scenario would run "
-                            "every default. Give at least one table, or extends = \"paper\".")
+    if not any(data.get(key, {}) != {} for key in SECTIONS):  # (an empty [table] is no more than none)
+        raise ScenarioError(f"{name_or_path} has no tables ([robot], [controller], …) or only empty ones: an empty "
+                            "scenario would run every default. Give at least one table, or extends = \"paper\".")
     return Scenario(data, path)
 
 
@@ -406,25 +406,54 @@ def _scenario_data(name_or_path: str | Path, chain: tuple[str, ...]) -> tuple[di
             raise ScenarioError(f"{where}: extends = '{base}', but {base_path} does not exist (a path in extends is "
                                 "relative to the file that names it).")
         base = base_path
-    merged, _ = _scenario_data(base, (*chain, where))
+    merged, base_file = _scenario_data(base, (*chain, where))
+    if base_file is not None and (path is None or base_file.parent != path.parent):
+        merged = _rebased(merged, base_file.parent)  # its paths are relative to its folder, not to this file's
     return _merged(merged, data), path
 
 
 def _scenario_text(name_or_path: str | Path, chain=()) -> tuple[str, Path | None]:
     """The TOML text of a scenario file (and its path), or of a shipped one by name (None)."""
     path = Path(name_or_path)
-    looks_like_file = path.suffix == ".toml" or len(path.parts) > 1 or isinstance(name_or_path, Path)
+    looks_like_file = (path.suffix == ".toml" or len(path.parts) > 1 or isinstance(name_or_path, Path)
+                       or "/" in str(name_or_path))
+    shipped = None if looks_like_file else resources.files("rled_redundant.scenarios").joinpath(f"{name_or_path}.toml")
+    if shipped is not None and shipped.is_file():  # a shipped name, whatever this folder holds (./NAME: the file)
+        return shipped.read_text(), None
     if looks_like_file or path.is_file():
         if not path.is_file():
             hint = " (it is a folder)" if path.is_dir() else ""
             raise ScenarioError(f"Scenario file not found: '{path}'{hint}. Shipped scenarios: "
                                 f"{', '.join(shipped_scenarios())}.")
-        return path.read_text(), path.resolve()
-    res = resources.files("rled_redundant.scenarios").joinpath(f"{name_or_path}.toml")
-    if not res.is_file():
-        raise ScenarioError(f"No shipped scenario '{name_or_path}' and no such file. "
-                            f"Shipped scenarios: {', '.join(shipped_scenarios())}.")
-    return res.read_text(), None
+        try:
+            return path.read_text(encoding="utf-8"), path.resolve()
+        except UnicodeDecodeError:
+            raise ScenarioError(f"{path} is not a scenario file: not text (UTF-8), as a TOML file is.") from None
+        except OSError as exc:
+            raise ScenarioError(f"Cannot read the scenario file {path} ({exc.strerror or exc}).") from None
+    raise ScenarioError(f"No shipped scenario '{name_or_path}' and no such file. "
+                        f"Shipped scenarios: {', '.join(shipped_scenarios())}.")
+
+
+def _rebased(data: dict, folder: Path) -> dict:
+    """A base scenario's tables with their relative paths (``robot.urdf``, a law's
+    ``"file.py:name"``) made absolute from its own ``folder``: a file in another folder that
+    extends it must not look for them beside itself."""
+    from .urdf import shipped_robot_names
+
+    out = copy.deepcopy(data)
+    robot = out.get("robot")
+    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str) and robot["urdf"] not in shipped_robot_names():
+        urdf = Path(robot["urdf"]).expanduser()
+        robot["urdf"] = str(urdf if urdf.is_absolute() else folder / urdf)
+    for section in ("subtask", "controller"):
+        table = out.get(section)
+        kind = table.get("kind") if isinstance(table, dict) else None
+        if is_user_kind(kind):
+            target, _, name = kind.rpartition(":")
+            if target.endswith(".py") and not Path(target).expanduser().is_absolute():
+                table["kind"] = f"{folder / target}:{name}"
+    return out
 
 
 def _merged(base: dict, over: dict) -> dict:
@@ -460,9 +489,12 @@ class _TaskValues(NamedTuple):
 
 
 def _robot_model(spec: RobotSpec, where: Path | None) -> RobotModel:
+    from .urdf import shipped_robot_names
+
     urdf = spec.urdf
-    if where is not None and (urdf.endswith(".urdf") or "/" in urdf) and not Path(urdf).is_absolute():
-        urdf = str(where / urdf)
+    if urdf not in shipped_robot_names():  # a file (whatever its suffix): relative to the scenario's folder
+        path = Path(urdf).expanduser()
+        urdf = str(path if where is None or path.is_absolute() else where / path)
     return RobotModel.from_urdf(urdf, spec.tip_frame, spec.task, gravity=spec.gravity,
                                 locked_joints=spec.locked_joints, allow_no_redundancy=spec.allow_no_redundancy)
 
@@ -674,9 +706,16 @@ def judge_run(setup: Setup, results: Results, *, engine: str = "auto", check_ste
     if check_step and results.completed:
         window = min(1.0, setup.scenario.simulation.horizon)
 
+        base = setup.scenario.simulation
+
         def run_window(dt):
-            options = setup.scenario.simulation.replace(horizon=window, dt=dt, log_every=1)
-            return simulate(setup.system, options, engine=engine, config=setup.config)
+            # a sampled controller keeps its sample rate: as many more steps per sample as dt is shorter
+            period = None if base.control_period is None else max(1, round(base.control_period * base.dt / dt))
+            options = base.replace(horizon=window, dt=dt, log_every=1, control_period=period)
+            rerun = simulate(setup.system, options, engine=engine, config=setup.config)
+            if rerun.status.startswith(INTERRUPTED):  # Ctrl-C, which the engine made a status: no verdict of it
+                raise KeyboardInterrupt
+            return rerun
 
         step = step_check(run_window, results, window)
     verdict = judge(results, setup.true_model, spec, step)

@@ -572,6 +572,11 @@ def sweep(scenario: Scenario | str | Path, runs: int, seed: int, *, horizon: flo
         scenario = scenario.replace(**{"simulation.horizon": float(horizon)})
     if runs < 0:
         raise SweepError(f"runs is the number of draws, >= 0; got {runs}.")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise SweepError(f"seed is a whole number >= 0 (draw i depends on (seed, i) only); got {seed!r}.")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer))
+                                or workers < 1):
+        raise SweepError(f"workers is the number of local processes, >= 1 (None: one per core); got {workers!r}.")
     data = scenario.to_dict()
     if scenario_from_dict(data, scenario.source) != scenario:
         raise SweepError("This scenario does not survive Scenario.to_dict(), which the workers receive "
@@ -761,8 +766,8 @@ def _write_parquet(path: Path, columns: list[str], rows: list[dict]) -> bool:
 
 
 def error_figure(rows: list[dict], controllers: Iterable[str] | None = None, *, title: str = ""):
-    """Histograms (top) and box plots (bottom) of each task coordinate's RMS error and the
-    subtask's, per controller, over the completed runs; the legend gives how many completed."""
+    """Histograms (top) and box plots (bottom) of each task coordinate's L²[e] (eq. 50) and
+    the subtask's, per controller, over the completed runs; the legend gives how many completed."""
     from matplotlib.figure import Figure
 
     controllers = list(controllers or dict.fromkeys(r["controller"] for r in rows))
