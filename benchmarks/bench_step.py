@@ -24,7 +24,32 @@ CASES = {
                                                   "controller.baseline_plant": "torque"}),
     "Panda, 3-D circle": ("panda_circle", {}),
     "planar 4R, manipulability": ("planar_4r", {}),
+    "paper g1 with a user's NumPy subtask": ("user", {}),
 }
+
+#: A subtask a user writes beside a scenario (docs/laws.md), for the "user" case: issue #14 asks
+#: that it get the compiled path too, or stay within 3× of a shipped one.
+USER_LAWS = """
+import numpy as np
+
+def pull_to(q, v, known, p):
+    return -p.gain * (q - p.target), -p.gain * v
+"""
+USER_SCENARIO = 'extends = "paper"\n[subtask]\nkind = "my_laws.py:pull_to"\ngain = 2.0\ntarget = [0.3, 0.9, 0.9]\n'
+
+
+def _scenario(base: str, changes: dict):
+    import tempfile
+    from pathlib import Path
+
+    from rled_redundant.scenario import load_scenario
+
+    if base != "user":
+        return load_scenario(base).replace(**changes)
+    folder = Path(tempfile.mkdtemp(prefix="bench-user-"))
+    (folder / "my_laws.py").write_text(USER_LAWS)
+    (folder / "user.toml").write_text(USER_SCENARIO)
+    return load_scenario(folder / "user.toml").replace(**changes)
 
 
 def floor(setup) -> float:
@@ -55,12 +80,12 @@ def main() -> int:
     args = parser.parse_args()
     from rled_redundant import accel
     from rled_redundant.engine import simulate
-    from rled_redundant.scenario import build, load_scenario
+    from rled_redundant.scenario import build
 
     rows = []
     for name in args.cases.split(","):
         base, changes = CASES[name]
-        scenario = load_scenario(base).replace(**{**changes, "simulation.horizon": args.horizon})
+        scenario = _scenario(base, {**changes, "simulation.horizon": args.horizon})
         setup = build(scenario)
         steps = scenario.simulation.steps
         row = {"case": name, "floor": floor(setup)}
