@@ -666,6 +666,14 @@ def test_replay_html_onto_a_results_file_is_refused_and_the_run_kept(tmp_path, s
         assert target.read_bytes() == saved_run.read_bytes()
 
 
+def test_replay_refuses_live_only_flags_with_html(tmp_path, saved_run, capsys):
+    for flags, named in ((["--loops", "3"], "--loops"), (["--host", "0.0.0.0", "--no-browser"], "--host, --no-browser")):
+        assert main(["replay", str(saved_run), "--html", str(tmp_path / "run.html"), *flags]) == 2
+        assert one_error_line(capsys.readouterr().err) == (
+            f"{named} applies to the live replay only, not to --html's file: leave them out, or leave out --html.")
+        assert not (tmp_path / "run.html").exists()
+
+
 @linux_only
 def test_a_closed_pipe_ends_a_command_quietly():
     """``rled-redundant scenarios | head -1``: the reader going away is no internal error."""
@@ -761,6 +769,29 @@ def test_compile_remakes_a_damaged_c_library_even_when_the_forms_are_ready(monke
     monkeypatch.setattr(accel.native, "build", lambda log=print: made.append(log) or Path("lib.so"))
     assert main(["compile", "paper"]) == 0
     assert len(made) == 1 and "paper: ready" in capsys.readouterr().err
+
+
+def test_a_ready_form_over_a_damaged_c_library_is_missing_so_a_run_goes_interpreted_and_remakes_it(tmp_path,
+                                                                                                 monkeypatch):
+    """A truncated C library under a form marked ready: the form's status is "missing" (the run
+    goes interpreted and the background preparation, which rebuilds the library first, starts)
+    instead of "ready" with a CompileError at every run."""
+    from rled_redundant import accel
+
+    monkeypatch.setenv("RLED_REDUNDANT_CACHE", str(tmp_path))
+    monkeypatch.setattr(accel, "available", lambda: (True, ""))
+    monkeypatch.setattr(accel, "key", lambda comp: "k")
+    lib = accel.native.library_path()
+    lib.parent.mkdir(parents=True)
+    lib.write_bytes(b"\x7fELF whole")
+    lib.with_suffix(".sha256").write_text(accel.native._digest(lib))
+    (tmp_path / "compiled" / "k").mkdir(parents=True)
+    (tmp_path / "compiled" / "k" / "ready.json").write_text("{}")
+    assert accel.native.library_ok() and accel.status(None) == "ready"
+    lib.write_bytes(b"\x7fELF trunc")  # a truncated copy: the checksum no longer matches
+    assert not accel.native.library_ok() and accel.status(None) == "missing"
+    lib.unlink()
+    assert accel.status(None) == "missing"
 
 
 def test_an_unwritable_compile_cache_is_said_once_and_the_run_goes_interpreted(tmp_path, capsys, monkeypatch):

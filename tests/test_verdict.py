@@ -94,7 +94,8 @@ def test_the_drives_at_their_voltage_limit_make_a_run_invalid():
     tight = short(s, 0.3, **{"motors.voltage_limit": 0.5})
     assert codes(tight)["voltage_saturation"] == "invalid"
     assert codes(tight)["commanded_voltage"] == "warning"
-    assert "voltage_saturation" not in codes(short(s, 0.3))
+    given = codes(short(s, 0.3))
+    assert "voltage_saturation" not in given and "commanded_voltage" not in given and "stopped" not in given
 
 
 def test_the_current_limit_warns_when_the_drive_holds_the_current():

@@ -714,7 +714,7 @@ def _with_overlay(html: str, *, t0: float, t_end: float, speed: float, has_desir
 
 def add_replay_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the arguments of ``rled-redundant replay`` to ``parser``; see :func:`replay_command`."""
-    parser.add_argument("results", type=Path, metavar="RESULTS", help="a .npz written by Results.save / `rled-redundant run`")
+    parser.add_argument("results", type=Path, metavar="RESULTS", help="a results file (.npz) of 'rled-redundant run' or 'reproduce'")
     parser.add_argument("--html", type=Path, metavar="FILE",
                         help="write one self-contained HTML file that plays with no server, instead of serving live")
     parser.add_argument("--speed", type=float, default=1.0, help="playback speed, × real time (default 1)")
@@ -732,6 +732,11 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
 def replay_command(args: argparse.Namespace) -> int:
     """Run ``rled-redundant replay`` with the arguments of :func:`add_replay_arguments`; returns the exit code."""
     if args.html is not None:
+        live_only = [flag for flag, given in (("--loops", args.loops != 0), ("--host", args.host != LOCALHOST),
+                                              ("--no-browser", args.no_browser)) if given]
+        if live_only:
+            raise ParameterError(f"{', '.join(live_only)} applies to the live replay only, not to --html's file: leave "
+                                 "them out, or leave out --html.")
         _html_target(args.html, "--html ")
     results = Results.load(args.results)
     if args.html is not None:

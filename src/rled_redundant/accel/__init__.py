@@ -77,7 +77,7 @@ def _cpu() -> str:
 
 #: The package's modules that no law reaches (the commands, runs and reports around the laws):
 #: editing them keeps the laws' compiled code. Every other module's text keys it.
-_NOT_LAWS = {"cli.py", "sweep.py", "reproduction.py", "compare.py", "plots.py", "replay.py", "replay_server.py",
+_NOT_LAWS = {"__init__.py", "cli.py", "sweep.py", "reproduction.py", "compare.py", "plots.py", "replay.py", "replay_server.py",
              "progress.py", "tune.py", "verdict.py", "results.py", "metrics.py", "scenario.py", "urdf.py",
              "userlaws.py", "__main__.py", "engine/simulate.py", "accel/__init__.py", "accel/__main__.py"}
 
@@ -106,7 +106,8 @@ def status(comp) -> str:
         return "missing"
     where = folder(comp)
     if (where / "ready.json").is_file():
-        return "ready"
+        # a missing or damaged C library is a form to make again (compile() rebuilds it first)
+        return "ready" if native.library_ok() else "missing"
     failed = where / "failed.txt"
     if failed.is_file():
         return f"failed: {failed.read_text().strip()}"

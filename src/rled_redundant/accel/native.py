@@ -94,11 +94,18 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def library_ok() -> bool:
+    """Whether the library is built and whole (its checksum as when it was built)."""
+    path = library_path()
+    stamp = path.with_suffix(".sha256")
+    return path.is_file() and stamp.is_file() and stamp.read_text().strip() == _digest(path)
+
+
 def build(log=print) -> Path:
     """Build the library if it is not there (or its checksum is wrong); its path."""
     target = library_path()
     stamp = target.with_suffix(".sha256")
-    if target.is_file() and stamp.is_file() and stamp.read_text().strip() == _digest(target):
+    if library_ok():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
     log(f"building the C library through which compiled code calls Pinocchio (once, about 20 s): {target}")
@@ -118,8 +125,7 @@ def build(log=print) -> Path:
 def load() -> ctypes.CDLL:
     """The built library, loaded for ctypes and for numba's compiled code (checked first)."""
     path = library_path()
-    stamp = path.with_suffix(".sha256")
-    if not (path.is_file() and stamp.is_file() and stamp.read_text().strip() == _digest(path)):
+    if not library_ok():
         raise CompileError(f"the native library {path} is missing or damaged; `rled-redundant compile` rebuilds it")
     lib = ctypes.CDLL(str(path))
     lib.rled_interface_version.restype = ctypes.c_long
