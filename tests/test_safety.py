@@ -666,6 +666,16 @@ def test_replay_html_onto_a_results_file_is_refused_and_the_run_kept(tmp_path, s
         assert target.read_bytes() == saved_run.read_bytes()
 
 
+def test_the_command_loads_no_numpy_or_pinocchio_before_it_can_catch_a_ctrl_c():
+    """The console script imports rled_redundant.cli before main() (and its Ctrl-C handler)
+    runs: that import must be light, or a Ctrl-C in its first half second is a traceback."""
+    code = ("import sys, rled_redundant.cli, rled_redundant; "
+            "print(sorted(m for m in ('numpy', 'pinocchio', 'numba') if m in sys.modules)); "
+            "rled_redundant.RobotModel; print('pinocchio' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["[]", "True"], done.stdout + done.stderr  # (the names still there, on first use)
+
+
 def test_replay_refuses_live_only_flags_with_html(tmp_path, saved_run, capsys):
     for flags, named in ((["--loops", "3"], "--loops"), (["--host", "0.0.0.0", "--no-browser"], "--host, --no-browser")):
         assert main(["replay", str(saved_run), "--html", str(tmp_path / "run.html"), *flags]) == 2

@@ -108,7 +108,7 @@ def build(log=print) -> Path:
     if library_ok():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
-    log(f"building the C library through which compiled code calls Pinocchio (once, about 20 s): {target}")
+    log(f"building the C library through which compiled code calls Pinocchio (once, about 20 s on an idle machine): {target}")
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
         output = Path(tmp) / target.name
         done = subprocess.run(_command(output), capture_output=True, text=True)
