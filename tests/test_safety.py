@@ -120,8 +120,10 @@ def test_a_killed_sweep_takes_its_pool_workers_with_it(tmp_path, start):
 @linux_only
 def test_ctrl_c_in_a_terminal_stops_a_sweep_with_one_line_and_keeps_its_rows(tmp_path):
     out = tmp_path / "sweep"
-    proc = subprocess.Popen([sys.executable, "-m", "rled_redundant.cli", "sweep", "paper", "--runs", "3", "--seed",
-                             str(SEED), "--horizon", "1.5", "--workers", "2", "--engine", ENGINE, "--out", str(out),
+    # 10 runs of 3 s (about 6 s each interpreted, two at a time): Ctrl-C after the first row
+    # lands well before the last, however the machine's load spreads them
+    proc = subprocess.Popen([sys.executable, "-m", "rled_redundant.cli", "sweep", "paper", "--runs", "5", "--seed",
+                             str(SEED), "--horizon", "3", "--workers", "2", "--engine", ENGINE, "--out", str(out),
                              "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     workers: set[int] = set()
     try:
@@ -139,11 +141,11 @@ def test_ctrl_c_in_a_terminal_stops_a_sweep_with_one_line_and_keeps_its_rows(tmp
         if proc.returncode is None:
             proc.communicate(timeout=10)
     err = err.decode()
-    assert proc.returncode == 130, err
+    assert proc.returncode == 130, (proc.returncode, err, len(read_csv(out / CSV_NAME)[1]))
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert "sweep interrupted (Ctrl-C) after" in err and "--resume" in err
     kept = len(read_csv(out / CSV_NAME)[1])
-    assert 1 <= kept < 6 and f"after {kept} of 6 runs" in err  # (runs long enough that Ctrl-C comes first)
+    assert 1 <= kept < 10 and f"after {kept} of 10 runs" in err, err
     assert wait_until(lambda: not alive(workers), 5.0), f"workers {sorted(alive(workers))} outlived the sweep"
 
 
