@@ -124,7 +124,10 @@ def test_ctrl_c_in_a_terminal_stops_a_sweep_with_one_line_and_keeps_its_rows(tmp
     # lands well before the last, however the machine's load spreads them
     proc = subprocess.Popen([sys.executable, "-m", "rled_redundant.cli", "sweep", "paper", "--runs", "5", "--seed",
                              str(SEED), "--horizon", "3", "--workers", "2", "--engine", ENGINE, "--out", str(out),
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                            # as from a terminal: Ctrl-C not ignored (a shell's background job, as CI may run
+                            # pytest, passes SIGINT on ignored, and Python then keeps ignoring it)
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     workers: set[int] = set()
     try:
         def first_row():
