@@ -183,3 +183,27 @@ def rng() -> np.random.Generator:
 @pytest.fixture
 def paper_arm() -> PlanarArm:
     return PlanarArm.from_spec(PAPER_3R)
+
+
+@pytest.fixture(scope="session")
+def planar5(tmp_path_factory):
+    """A 5-link planar arm written by hand, with the paper's motors and gains (K₁ = 100)."""
+    from rled_redundant.scenario import load_scenario
+    from rled_redundant.urdf import write_planar_arm
+
+    where = tmp_path_factory.mktemp("planar5")
+    write_planar_arm(PlanarArmSpec(lengths=(0.4, 0.35, 0.3, 0.25, 0.2), masses=(3.0, 2.5, 2.0, 1.5, 1.0),
+                                   payload_mass=0.5, name="planar_5r"), where / "planar_5r.urdf")
+    (where / "planar5.toml").write_text('''extends = "paper"
+name = "planar_5r"
+[robot]
+urdf = "planar_5r.urdf"
+[reference]
+center = [0.9, 0.5]
+[initial]
+q_guess = [0.3, 0.5, 0.4, 0.3, 0.2]
+[plant]
+torque_disturbance = { frequencies = [1.0], sine = [[1.0], [0.5], [0.2], [0.1], [0.1]], cosine = [[0.0], [0.0], [0.0], [0.0], [0.0]] }
+voltage_disturbance = { frequencies = [1.0], sine = [[0.5], [0.5], [0.5], [0.5], [0.5]], cosine = [[0.0], [0.0], [0.0], [0.0], [0.0]] }
+''')
+    return load_scenario(where / "planar5.toml")

@@ -21,27 +21,6 @@ def short(s, horizon=0.4, **changes):
     return run(s.replace(**{"simulation.horizon": horizon, **changes}), engine="interpreted")
 
 
-@pytest.fixture(scope="module")
-def planar5(tmp_path_factory):
-    """A 5-link planar arm written by hand, with the paper's motors and gains (K₁ = 100)."""
-    where = tmp_path_factory.mktemp("planar5")
-    write_planar_arm(PlanarArmSpec(lengths=(0.4, 0.35, 0.3, 0.25, 0.2), masses=(3.0, 2.5, 2.0, 1.5, 1.0),
-                                   payload_mass=0.5, name="planar_5r"), where / "planar_5r.urdf")
-    (where / "planar5.toml").write_text('''extends = "paper"
-name = "planar_5r"
-[robot]
-urdf = "planar_5r.urdf"
-[reference]
-center = [0.9, 0.5]
-[initial]
-q_guess = [0.3, 0.5, 0.4, 0.3, 0.2]
-[plant]
-torque_disturbance = { frequencies = [1.0], sine = [[1.0], [0.5], [0.2], [0.1], [0.1]], cosine = [[0.0], [0.0], [0.0], [0.0], [0.0]] }
-voltage_disturbance = { frequencies = [1.0], sine = [[0.5], [0.5], [0.5], [0.5], [0.5]], cosine = [[0.0], [0.0], [0.0], [0.0], [0.0]] }
-''')
-    return load_scenario(where / "planar5.toml")
-
-
 def test_a_run_that_diverges_is_diverged_and_says_why_before_it_starts(planar5):
     res = short(planar5, 0.05)
     assert res.verdict["level"] == DIVERGED
