@@ -58,17 +58,10 @@ def _safe_name(name: str) -> str:
 
 
 def _output_folder(out: str) -> Path:
-    """``--out`` checked before anything runs: a folder we can write (made if needed)."""
-    path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise RledError(f"--out {out}: is a file, not a folder; give a folder for the results.")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise RledError(f"--out {out}: cannot make the folder ({exc.strerror}); give a folder you can write.") from None
-    if not os.access(path, os.W_OK):
-        raise RledError(f"--out {out}: the folder is not writable; give a folder you can write.")
-    return path
+    """``--out`` checked before anything runs (:func:`rled_redundant.results.output_folder`)."""
+    from .results import output_folder
+
+    return output_folder(out, "the results", RledError)
 
 
 def _unwritable_cache() -> str | None:

@@ -74,6 +74,7 @@ from .engine.compose import Component
 from .engine.simulate import simulate
 from .exceptions import RledError
 from .progress import RunBoard, activate, duration, every, reporter
+from .results import output_folder
 from .scenario import Scenario, build, judge_run, load_scenario, scenario_from_dict
 from .schema import NONNEGATIVE, POSITIVE, Parameters, param
 from .sensors import SensorSpec, digital, sensor_values
@@ -968,18 +969,10 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentP
 
 def _output(out: str | Path, force: bool) -> Path:
     path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise CompareError(f"--out {out}: is a file, not a folder; give a folder for the comparison.")
     if (path / CSV_NAME).exists() and not force:
         raise CompareError(f"{path / CSV_NAME} exists (an earlier comparison); pass --force to replace it, or "
                            "--out another folder.")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CompareError(f"--out {out}: cannot make the folder ({exc.strerror}); give a folder you can write.") from None
-    if not os.access(path, os.W_OK):
-        raise CompareError(f"--out {out}: the folder is not writable; give a folder you can write.")
-    return path
+    return output_folder(out, "the comparison", CompareError)
 
 
 def compare_command(args: argparse.Namespace) -> int:

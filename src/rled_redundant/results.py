@@ -27,6 +27,21 @@ FORMAT = "rled_redundant results 2"  # the tag a results file carries in its met
 _GROUPS = {"signal": "signals", "peak": "peaks", "mean": "means", "local_error": "local_errors", "range": "ranges"}
 
 
+
+def output_folder(out: str | Path, what: str = "the results", error: type[Exception] = ResultsError) -> Path:
+    """``--out`` checked before anything runs: a folder we can write (made if needed), for
+    ``what``; else ``error`` with the problem and the fix."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise error(f"--out {out}: is a file, not a folder; give a folder for {what}.")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise error(f"--out {out}: cannot make the folder ({exc.strerror}); give a folder you can write.") from None
+    if not os.access(path, os.W_OK):
+        raise error(f"--out {out}: the folder is not writable; give a folder you can write.")
+    return path
+
 @dataclass
 class Results:
     """A run.

@@ -22,10 +22,9 @@ def is_user_kind(kind) -> bool:
     return isinstance(kind, str) and ":" in kind
 
 
-def load_file(path: str | Path):
-    """The module of the Python file ``path`` (loaded once per process)."""
-    path = Path(path).resolve()
-    name = f"rled_user_{path.stem}_{hashlib.sha256(str(path).encode()).hexdigest()[:8]}"
+def import_file(name: str, path: str | Path):
+    """The Python file ``path`` as module ``name``, imported once per process (a file that
+    fails to import leaves no half-made module behind)."""
     module = sys.modules.get(name)
     if module is None:
         spec = importlib.util.spec_from_file_location(name, path)
@@ -37,6 +36,12 @@ def load_file(path: str | Path):
             del sys.modules[name]
             raise
     return module
+
+
+def load_file(path: str | Path):
+    """The module of the Python file ``path`` (loaded once per process)."""
+    path = Path(path).resolve()
+    return import_file(f"rled_user_{path.stem}_{hashlib.sha256(str(path).encode()).hexdigest()[:8]}", path)
 
 
 def load_object(spec: str, where: Path | None, key: str):

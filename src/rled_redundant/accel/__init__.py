@@ -208,18 +208,9 @@ def load(comp, required: bool = False):
 
 
 def _import(where: Path):
-    name = f"rled_engine_{where.name}"
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, where / "engine.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    try:
-        spec.loader.exec_module(module)
-    except BaseException:
-        del sys.modules[name]
-        raise
-    return module
+    from ..userlaws import import_file
+
+    return import_file(f"rled_engine_{where.name}", where / "engine.py")
 
 
 def compile(comp, options=None, log=None) -> Path:
