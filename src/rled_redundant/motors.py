@@ -53,7 +53,8 @@ def static_voltage(m: Motors, current: np.ndarray, joint_velocity: np.ndarray) -
 @dataclass(frozen=True, kw_only=True)
 class MotorSpec(Parameters):
     """The true motors, per joint or one value for all, or sized from the URDF's effort and
-    velocity limits (``size_from_urdf``; then the four constants are not used). The
+    velocity limits (``size_from_urdf``, for ``rated_torque`` instead of the effort limits when it is given; then
+    the four constants are not used). The
     controller's known motors are the true ones times the ``known_scale`` factors."""
 
     inductance: float | tuple = param(5.0, shape=("n",), unit="H", doc="L of eq. 9", check=POSITIVE)
@@ -66,6 +67,9 @@ class MotorSpec(Parameters):
     current_limit: float | tuple | None = param(None, shape=("n",), unit="A", optional=True, check=POSITIVE,
                                                 doc="the drive's current limit (none: no limit)")
     size_from_urdf: bool = param(False, shape=None, doc="size the motors from the URDF's effort and velocity limits")
+    rated_torque: float | tuple | None = param(None, shape=("n",), unit="N·m", optional=True, check=POSITIVE,
+                                               doc="the torque each motor is sized for with size_from_urdf, "
+                                                   "K_m = τ_r / I_p (none: the URDF's effort limits)")
     supply_voltage: float = param(48.0, unit="V", doc="U_s, for sizing", check=POSITIVE)
     peak_current: float = param(10.0, unit="A", doc="I_p, for sizing", check=POSITIVE)
     electrical_time_constant: float = param(0.002, unit="s", doc="T_e = L/R, for sizing", check=POSITIVE)
@@ -107,7 +111,9 @@ def sized_from_limits(effort_limits: Sequence[float], velocity_limits: Sequence[
 
 def _constants(spec: MotorSpec, model, key: str) -> dict[str, np.ndarray]:
     if spec.size_from_urdf:
-        return sized_from_limits(model.effort_limits, model.velocity_limits, supply_voltage=spec.supply_voltage,
+        rated = model.effort_limits if spec.rated_torque is None else sized(spec.rated_torque, ("n",), {"n": model.n},
+                                                                            f"{key}.rated_torque")
+        return sized_from_limits(rated, model.velocity_limits, supply_voltage=spec.supply_voltage,
                                  electrical_time_constant=spec.electrical_time_constant,
                                  peak_current=spec.peak_current)
     dims = {"n": model.n}

@@ -118,6 +118,8 @@ def held_motors(setup):
     motors = setup.system.plant.values.motors
     if not _held(setup):
         return motors
+    if setup.scenario.motors.size_from_urdf:  # K_m = τ_r / I_p, τ_r ≤ the effort limit (motors.rated_torque)
+        return motors._replace(current_limit=np.full(setup.true_model.n, EFFORT_SHARE * setup.scenario.motors.peak_current))
     return motors._replace(current_limit=EFFORT_SHARE * np.asarray(setup.true_model.effort_limits, dtype=float)
                            / motors.torque_constant)
 

@@ -16,6 +16,7 @@ from .actuators import drive_limits, held_motors, reference_needs
 from .inherited import fit_sizes, questions
 from .path import electromechanical_mode, friction_mode, path_configurations, path_step, torque_along
 from .reach import start_inside
+from .sizing import sized_motors
 
 __all__ = ["Choice", "Tuning", "Prepared", "prepare", "tune", "SHARE", "MODEL_MARGIN", "ROBUST_SHARE", "round_down",
            "toml"]
@@ -82,7 +83,8 @@ class Prepared:
 def prepare(scenario, share: float = SHARE) -> Prepared:
     """What the scenario brings to the arm, before any step is chosen: the start guess inside
     the URDF's limits (:func:`~rled_redundant.tune.reach.start_inside`, named first), the
-    values it inherits of another arm's size made this arm's, friction and disturbances out of
+    values it inherits of another arm's size made this arm's, motors sized for another arm's
+    efforts rated for this one's step (:func:`~rled_redundant.tune.sizing.sized_motors`), friction and disturbances out of
     scale with the arm scaled, the payload's assumption said (:mod:`~rled_redundant.tune.inherited`);
     the reference's reach (:func:`~rled_redundant.tune.path.path_configurations`); what the
     reference itself needs beyond the URDF's limits and the supply
@@ -91,13 +93,18 @@ def prepare(scenario, share: float = SHARE) -> Prepared:
 
     model = robot_model(scenario.robot, scenario.folder)
     choices = []
-    for rule in (start_inside, fit_sizes):
+    for rule in (fit_sizes, start_inside):  # (a guess of another arm's size replaced, then held inside the limits)
         found = rule(scenario, model)
         if found:
             scenario = scenario.replace(**{c.key: c.value for c in found})
         choices += found
     setup = build(scenario)
     path = path_configurations(setup)
+    rated = sized_motors(setup, path, share)
+    if rated:  # (the motors before friction: the step they need is the one friction is held against)
+        scenario = scenario.replace(**{c.key: c.value for c in rated})
+        setup = build(scenario)
+        choices += rated
     found, notes = questions(setup, path, share)
     if found:
         scenario = scenario.replace(**{c.key: c.value for c in found})

@@ -5,7 +5,8 @@ tune says, and changes, those that do not fit this one:
 
 - **per-joint values of another arm**: a ``[controller]`` vector with another number of
   entries than the arm has joints becomes one number for all (its median; the tuning rules
-  size it next), an ``initial.q_guess`` of another size the neutral configuration;
+  size it next), an ``initial.q_guess`` of another size the neutral configuration (a joint whose neutral lies on
+  or beyond a limit moved a quarter of its range inside, where a start guess outside them goes);
 - **friction**: its damping through the arm's inertia, λ_f = λ_max(M⁻¹) ∂F/∂q̇ along the path
   (time constant 1/λ_f), is a mode of the plant itself; where it is faster than what the
   scenario's step resolves and more than :data:`FRICTION_EXCESS` times faster than on the arm
@@ -33,6 +34,7 @@ from ..controllers import Choice
 from ..schema import to_plain
 from ..verdict import RK4_LIMIT
 from .path import electromechanical_mode, friction_mode, path_step
+from .reach import INSIDE, limits
 
 __all__ = ["fit_sizes", "questions", "own_keys", "FRICTION_SHARE", "FRICTION_EXCESS", "DISTURBANCE_MAX", "DISTURBANCE_SHARE"]
 
@@ -62,9 +64,15 @@ def fit_sizes(scenario, model) -> list[Choice]:
                                   f"this one has {model.n} joints: one number for all, their median"))
     guess = scenario.initial.q_guess
     if guess is not None and np.size(guess) != model.n:
-        out.append(Choice("initial.q_guess", [float(x) for x in model.neutral()],
+        lo, hi, bounded = limits(model)
+        neutral = np.asarray(model.neutral(), dtype=float)
+        inside = np.where(bounded, np.clip(neutral, lo + INSIDE * (hi - lo), hi - INSIDE * (hi - lo)), neutral)
+        moved = [model.joint_names[i] for i in np.flatnonzero(np.abs(inside - neutral) > 1e-12)]
+        out.append(Choice("initial.q_guess", [float(f"{x:.6g}") for x in inside],
                           f"the inherited initial.q_guess has {np.size(guess)} entries, for another arm, and this one "
-                          f"has {model.n} joints: the neutral configuration"))
+                          f"has {model.n} joints: the neutral configuration" + (
+                              f", {', '.join(moved)} {INSIDE:.0%} of the range inside the limit it lies on or beyond"
+                              if moved else "")))
     out += _disturbance(scenario, model, "torque_disturbance", np.asarray(model.effort_limits, dtype=float), "N·m",
                         "its URDF effort limit")
     supply = scenario.motors.voltage_limit

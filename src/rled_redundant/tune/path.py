@@ -12,7 +12,8 @@ from ..plant import friction_damping
 from ..reference import exp_turning
 from .reach import out_of_reach
 
-__all__ = ["path_configurations", "path_step", "path_span", "friction_mode", "electromechanical_mode", "torque_along", "torque_history"]
+__all__ = ["path_configurations", "path_step", "path_span", "friction_mode", "electromechanical_mode",
+           "electromechanical_modes", "lightest", "torque_along", "torque_history"]
 
 #: How far along the reference tune looks [s] at most (its samples spread over this span).
 SPAN_MAX = 10.0
@@ -72,12 +73,23 @@ def electromechanical_mode(model, motors, path) -> tuple[float, str]:
     torque and back-EMF (eqs. 6, 9, 10 for one joint alone, L İ = −R I − k_v q̇, q̈ = (M⁻¹)_jj K_m I):
     ω_j = √(K_m k_v (M⁻¹)_jj / L), lightly damped where (M⁻¹)_jj is large (a light wrist on a motor
     sized for its effort limit); with the joint, where."""
-    inverse = np.max([np.diag(np.linalg.inv(model.mass_matrix(q))) for q in path], axis=0)
-    omega = np.sqrt(motors.torque_constant * motors.back_emf_constant * inverse / motors.inductance)
+    omega, inverse = electromechanical_modes(model, motors, path)
     j = int(np.argmax(omega))
     return float(omega[j]), (f"the motors' electromechanical mode √(K_m k_v (M⁻¹)_jj / L) at {model.joint_names[j]} "
                              f"(K_m = {motors.torque_constant[j]:.3g} N·m/A, L = {motors.inductance[j]:.3g} H, "
                              f"(M⁻¹)_jj up to {inverse[j]:.3g} 1/(kg·m²) along the path)")
+
+
+def lightest(model, path: np.ndarray) -> np.ndarray:
+    """[1/(kg·m²)] max over the path of each joint's (M⁻¹)_jj: how light the joint is that its motor drives."""
+    return np.max([np.diag(np.linalg.inv(model.mass_matrix(q))) for q in path], axis=0)
+
+
+def electromechanical_modes(model, motors, path) -> tuple[np.ndarray, np.ndarray]:
+    """[rad/s] each joint's ω_j = √(K_m k_v (M⁻¹)_jj / L) (:func:`electromechanical_mode`), and the
+    (M⁻¹)_jj it took (:func:`lightest`)."""
+    inverse = lightest(model, path)
+    return np.sqrt(motors.torque_constant * motors.back_emf_constant * inverse / motors.inductance), inverse
 
 
 def torque_history(model, path: np.ndarray, dt: float) -> np.ndarray:
