@@ -90,7 +90,8 @@ def test_a_joint_spinning_off_in_the_null_space_is_the_subtasks_not_the_gains():
     assert gains_cut({"reasons": [speed, left]}, need, effort) is None
 
 
-SIZED = "[motors]\nsize_from_urdf = true\nvoltage_limit = 48.0\n" + QUIET + "coulomb_friction = 0.0\nviscous_friction = 0.0\n"
+# (rated by the file itself for the URDF's 40 N·m: tune keeps them, tests/test_tune_sizing.py rates inherited ones)
+SIZED = "[motors]\nsize_from_urdf = true\nvoltage_limit = 48.0\nrated_torque = 40.0\n" + QUIET + "coulomb_friction = 0.0\nviscous_friction = 0.0\n"
 
 
 def _sized(tmp_path, masses) -> object:

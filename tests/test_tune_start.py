@@ -92,3 +92,21 @@ def test_a_reference_inside_the_reach_has_its_path(tmp_path):
     ref = setup.system.reference
     targets = [ref.law(t, ref.values).z_d for t in np.linspace(0.0, 10.0, 60)]
     np.testing.assert_allclose(reached, targets, atol=1e-9)
+
+
+def test_a_guess_of_another_arms_size_is_replaced_by_the_neutral_configuration_inside_the_limits(tmp_path):
+    from rled_redundant.scenario import robot_model
+    from rled_redundant.tune.inherited import fit_sizes
+
+    scenario = _arm(tmp_path, INSIDE_REACH, GUESS)
+    text = (tmp_path / "four.urdf").read_text()  # joint2's range [0, 1.5]: the neutral 0 lies on its lower limit
+    bound = f'lower="{-LIMIT}" upper="{LIMIT}"'
+    head, rest = text.split(bound, 1)
+    (tmp_path / "four.urdf").write_text(head + bound + rest.replace(bound, f'lower="0.0" upper="{LIMIT}"', 1))
+    six = scenario.replace(**{"initial.q_guess": [0.0, -1.2, 1.5, -1.9, -1.5708, 0.0]})  # a UR5's, inherited
+    (choice,) = [c for c in fit_sizes(six, robot_model(six.robot, six.folder)) if c.key == "initial.q_guess"]
+    np.testing.assert_allclose(choice.value, [0.0, INSIDE * LIMIT, 0.0, 0.0], atol=1e-6)
+    assert "has 6 entries" in choice.reason and "4 joints" in choice.reason and "joint2 25% of the range" in choice.reason
+    (tmp_path / "four.urdf").write_text(text)  # every range symmetric: the neutral configuration as it is
+    (kept,) = [c for c in fit_sizes(six, robot_model(six.robot, six.folder)) if c.key == "initial.q_guess"]
+    assert kept.value == [0.0, 0.0, 0.0, 0.0] and "of the range inside" not in kept.reason

@@ -93,7 +93,7 @@ def prepare(scenario, share: float = SHARE) -> Prepared:
 
     model = robot_model(scenario.robot, scenario.folder)
     choices = []
-    for rule in (fit_sizes, start_inside):  # (a guess of another arm's size replaced, then held inside the limits)
+    for rule in (start_inside, fit_sizes):  # (a guess of another arm's size: replaced by one inside the limits)
         found = rule(scenario, model)
         if found:
             scenario = scenario.replace(**{c.key: c.value for c in found})
