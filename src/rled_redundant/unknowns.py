@@ -30,7 +30,7 @@ import numpy as np
 
 from .plant import friction, sinusoids
 
-__all__ = ["proposed_unknowns", "UNKNOWNS"]
+__all__ = ["proposed_unknowns", "over_time", "UNKNOWNS"]
 
 #: The names :func:`proposed_unknowns` adds to a run's signals, with their units.
 UNKNOWNS = {"X_tilde": "N·m", "unknown_torque": "N·m", "H_tilde": "V", "unknown_voltage": "V"}
@@ -49,24 +49,29 @@ def proposed_unknowns(t: np.ndarray, signals: dict, plant, known, known_motors, 
         known, known_motors: the controller's known model and motors.
         feedforward: whether the controller feeds Ĥ forward (``feedforward = "filter"``).
     """
+    from .accel.samples import inverse_terms  # (here, not at the top: no law's import)
+
     q, v, I, r, I_d = (np.asarray(signals[k]) for k in ("q", "v", "I", "r", "I_d"))
     robot, motors = plant.robot, plant.motors
     v_r = v + r
     v_r_dot = _rate(v_r, t)
-    X_tilde = np.empty_like(v)
-    applied = np.empty_like(v)   # F(q̇) + T_d: what the plant adds that no model holds
-    for k in range(len(t)):
-        X = (robot.mass_matrix(q[k]) @ v_r_dot[k] + robot.coriolis_matrix(q[k], v[k]) @ v_r[k]
-             + robot.gravity_torque(q[k]))
-        X_hat = (known.mass_matrix(q[k]) @ v_r_dot[k] + known.coriolis_matrix(q[k], v[k]) @ v_r[k]
-                 + known.gravity_torque(q[k]))
-        X_tilde[k] = X - X_hat
-        applied[k] = friction(v[k], plant.friction) + sinusoids(float(t[k]), plant.torque_disturbance)
+    # X − X̂ over every sample in one pass of each model (accel.samples)
+    X_tilde = inverse_terms(robot, q, v, v_r_dot, v_r) - inverse_terms(known, q, v, v_r_dot, v_r)
+    applied = (np.array([friction(vk, plant.friction) for vk in v]).reshape(v.shape)   # F(q̇) + T_d: what the plant
+               + over_time(t, plant.torque_disturbance))                                 # adds that no model holds
     unknown_torque = X_tilde + applied + (known_motors.torque_constant - motors.torque_constant) * I_d
     I_d_dot = _rate(I_d, t)
     H = motors.resistance * I + motors.back_emf_constant * v + motors.inductance * I_d_dot
     H_hat = (known_motors.resistance * I + known_motors.back_emf_constant * v + known_motors.inductance * I_d_dot
              if feedforward else np.zeros_like(H))
-    K_d = np.array([sinusoids(float(tk), plant.voltage_disturbance) for tk in t]).reshape(H.shape)
+    K_d = over_time(t, plant.voltage_disturbance)
     return {"X_tilde": X_tilde, "unknown_torque": unknown_torque, "H_tilde": H - H_hat,
             "unknown_voltage": H - H_hat + K_d}
+
+
+def over_time(t: np.ndarray, d) -> np.ndarray:
+    """The plant's :func:`~rled_redundant.plant.sinusoids` at every sample time, shape (K, n): the
+    law itself, called once with the frequencies as a column (ω t is then k × K, and
+    ``S sin(ω t) + C cos(ω t)`` n × K)."""
+    return sinusoids(np.asarray(t, dtype=float), d._replace(frequencies=np.asarray(d.frequencies)[:, None])).T.reshape(
+        len(t), d.sine.shape[0])

@@ -125,4 +125,29 @@ void rled_forward_dynamics(void* handle, const double* q, const double* v, const
   for (long i = 0; i < model.nv; ++i) qdd[i] = robot.data.ddq[i];
 }
 
+// Over K samples (arrays row-major, one sample a row): M(q_k) into M (K x n x n), and with X
+// not null X_k = M(q_k) a_k + C(q_k, v_k) w_k + G(q_k) (K x n) — crba, computeCoriolisMatrix and
+// generalized gravity as rled_known_terms — for the signals derived after a run from its logged
+// samples (rled_redundant.accel.samples): one call for the whole run, no Python per sample.
+void rled_terms_over(void* handle, long K, const double* q, const double* v, const double* a, const double* w,
+                     double* X, double* M) {
+  Robot& robot = *static_cast<Robot*>(handle);
+  const pinocchio::Model& model = robot.model;
+  pinocchio::Data& data = robot.data;
+  const long n = model.nv, nq = model.nq;
+  for (long k = 0; k < K; ++k) {
+    const Vector qm(q + k * nq, nq);
+    const Ref qv(qm);
+    pinocchio::crba(model, data, qv);
+    data.M.triangularView<Eigen::StrictlyLower>() = data.M.transpose().triangularView<Eigen::StrictlyLower>();
+    if (M != nullptr) write_row_major(data.M, M + k * n * n);
+    if (X == nullptr) continue;
+    const Vector vm(v + k * n, n), am(a + k * n, n), wm(w + k * n, n);
+    Eigen::VectorXd x = data.M * am;
+    if (robot.gravity) x += pinocchio::computeGeneralizedGravity(model, data, qv);
+    x += pinocchio::computeCoriolisMatrix(model, data, qv, Ref(vm)) * wm;
+    for (long i = 0; i < n; ++i) X[k * n + i] = x[i];
+  }
+}
+
 }  // extern "C"

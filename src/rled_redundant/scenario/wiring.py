@@ -143,10 +143,12 @@ def _derived(ckind: ControllerKind, gains, context: Context):
         return None
 
     def derived(t, signals, plant):
+        from ..accel.samples import mass_matrices
+
         out = {}
         if ckind.lyapunov is not None:
             robot, q = plant.robot, signals["q"]
-            M = np.stack([robot.mass_matrix(qk) for qk in q]) if len(q) else np.zeros((0, robot.n, robot.n))
+            M = mass_matrices(robot, q)   # one pass over the samples (accel.samples)
             L = plant.motors.inductance if plant.motors.inductance.size else np.zeros(robot.n)
             out["lyapunov"] = ckind.lyapunov(signals, M, L, gains)
         if ckind.truth is not None:
