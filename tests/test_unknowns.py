@@ -52,3 +52,21 @@ def test_the_networks_share_is_part_of_the_whole(learning_run):
     np.testing.assert_allclose(clean["unknown_torque"], clean["X_tilde"], atol=1e-12)
     np.testing.assert_allclose(clean["H_tilde"], 0.0, atol=1e-12)   # Ĥ = H: the motors known exactly
     np.testing.assert_allclose(clean["unknown_voltage"], 0.0, atol=1e-12)
+
+
+def test_a_run_that_reads_no_derived_signal_skips_them_and_keeps_the_rest():
+    """``simulate(derive=False)`` (a sweep's row) leaves out the Lyapunov function and the truth,
+    nothing else: every other signal and figure as with them."""
+    from rled_redundant.engine import simulate
+    from rled_redundant.unknowns import UNKNOWNS
+
+    s = load_scenario("paper").replace(**{"simulation.horizon": 0.05})
+    setup = build(s)
+    whole = simulate(setup.system, s.simulation, engine="interpreted")
+    bare = simulate(setup.system, s.simulation, engine="interpreted", derive=False)
+    derived = {"lyapunov", *UNKNOWNS}
+    assert derived <= set(whole.signals) and not derived & set(bare.signals)
+    assert set(whole.signals) - derived == set(bare.signals)
+    for name, value in bare.signals.items():
+        np.testing.assert_array_equal(value, whole.signals[name], err_msg=name)
+    assert bare.status == whole.status and bare.peaks.keys() == whole.peaks.keys()

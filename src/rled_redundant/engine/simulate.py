@@ -30,7 +30,7 @@ ENGINES = ("auto", "interpreted", "compiled")
 
 def simulate(system: System | Composition, options: SimulationOptions = SimulationOptions(), *,
              config: dict | None = None, progress: Callable[[float], None] | None = None,
-             engine: str = "auto") -> Results:
+             engine: str = "auto", derive: bool = True) -> Results:
     """Run ``system`` and return its :class:`Results`.
 
     ``engine``: "interpreted" runs the loop as Python; "compiled" needs its compiled form
@@ -38,18 +38,16 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
     the compiled form when it is ready and the interpreted path otherwise (the results' config
     says which ran). A run that diverges or whose laws stop it (a singular Jacobian, …) ends
     with a status saying why and keeps every sample before; Ctrl-C ends it with the status
-    ``interrupted``, the samples kept."""
+    ``interrupted``, the samples kept. ``derive=False`` leaves out the controller's signals derived after
+    the run (its Lyapunov function, its ``truth``), for a caller that reads none (a sweep's row)."""
     if engine not in ENGINES:
         raise ParameterError(f"engine = {engine!r}: choose one of {ENGINES}.")
     comp = system if isinstance(system, Composition) else compose(system)
     runner, known, robot, path = _runner(comp, engine)
     started = time.perf_counter()
     s, work, logs, opts = allocate(comp, options)
-    steps = opts.steps
-    params = comp.params(known, robot, options)
-    chunk = 2000 if path == "compiled" else 250
-    status = COMPLETED
-    first = 0
+    steps, params, chunk = opts.steps, comp.params(known, robot, options), 2000 if path == "compiled" else 250
+    status, first = COMPLETED, 0
     marks = []  # the joint state, work and status at the start of the last two chunks (to find a NaN's law)
     try:
         while first <= steps:
@@ -82,7 +80,7 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
             status = _faulted(comp, logs, options, exc, s, work)
     if progress is not None and status == COMPLETED:
         progress(1.0)
-    results = _results(comp, logs, s, status, options, config, path, time.perf_counter() - started)
+    results = _results(comp, logs, s, status, options, config, path, time.perf_counter() - started, derive)
     if results.status != COMPLETED and options.raise_on_divergence:
         err = SimulationDiverged(f"The run {results.status}; the results up to then are in .results.")
         err.results = results
@@ -267,7 +265,7 @@ def _what_is_singular(comp: Composition, s: np.ndarray) -> str:
 
 
 def _results(comp: Composition, logs: Logs, s: np.ndarray, status: str, options: SimulationOptions,
-             config: dict | None, path: str, wall_time: float) -> Results:
+             config: dict | None, path: str, wall_time: float, derive: bool = True) -> Results:
     K = int(logs.status[loop.LOGGED])
     signals = comp.plant_layout.columns(logs.state[:K])
     rows = logs.signals[:K]
@@ -288,7 +286,7 @@ def _results(comp: Composition, logs: Logs, s: np.ndarray, status: str, options:
             peaks[key] = logs.peak[offset + where.start:offset + where.stop].reshape(lay.shapes[name]).copy()
             errors[key] = logs.error[where].reshape(lay.shapes[name]).copy()
             ranges[key] = np.stack([logs.low[where], logs.high[where]]).reshape(2, *lay.shapes[name])
-    derived = comp.system.controller.derived
+    derived = comp.system.controller.derived if derive else None
     if derived is not None and K > 0:
         try:
             signals.update(derived(logs.t[:K], signals, comp.system.plant.values))

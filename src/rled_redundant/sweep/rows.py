@@ -37,8 +37,9 @@ def run_draw(scenario: Scenario | dict | str | Path, seed: int, index: int, cont
     try:
         setup, d = build_draw(scenario, seed, index, controller)
         row.update(d.columns())
+        # (to a board the parent made, if any; the row reads no signal derived after the run)
         results = simulate(setup.system, setup.scenario.simulation, config=setup.config, engine=engine,
-                           progress=reporter((int(index), controller)))  # to a board the parent made, if any
+                           progress=reporter((int(index), controller)), derive=False)
         values = {"l2_e": metrics.l2_per_coordinate(results), "peak_current": metrics.peak(results, "I"),
                   "peak_voltage": metrics.peak(results, "U"),
                   "peak_current_after_1s": metrics.peak(results, "I", 1.0),
