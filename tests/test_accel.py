@@ -265,6 +265,56 @@ def test_the_laws_cache_follows_the_laws_sources_not_the_commands(monkeypatch, t
     assert accel._laws_cache([*laws, load_file(user).g]) != before
 
 
+def test_the_key_follows_every_file_the_laws_compiled_code_depends_on(monkeypatch):
+    """An edit of a module the laws import but that holds none of them (schema.py: the parts'
+    declarations) is a new key, as it is a new laws' cache folder: the form it made is then missing,
+    never "ready" over laws numba would compile again in the run that loads it (a run sat minutes
+    in numba at its first step so). An edit of a command's module (no law reaches it) keeps the key."""
+    from rled_redundant.engine.compose import reachable_functions
+
+    comp = build(paper_scenario("g1")).composition
+    own = {Path(f).name for f in comp.source_files()}
+    assert "schema.py" not in own  # (no law in it: the composition's own key does not read it)
+    before = accel.key(comp)
+    real = Path.read_bytes
+
+    def edited(name):
+        def read_bytes(self):
+            data = real(self)
+            return data + b"\n# edited" if self.name == name else data
+        return read_bytes
+
+    for name, moves in (("schema.py", True), ("small.py", True), ("parser.py", False), ("wiring.py", False)):
+        monkeypatch.setattr(Path, "read_bytes", edited(name))
+        accel._keys.clear()
+        assert (accel.key(comp) != before) is moves, name
+        monkeypatch.setattr(Path, "read_bytes", real)
+    accel._keys.clear()
+    assert accel.key(comp) == before
+    laws = [fn for fn in reachable_functions(comp.bindings.values()) if fn not in accel._providers()]
+    assert accel._law_files(laws) == accel._law_files(laws)  # (the second from laws/sources.json)
+
+
+def test_the_laws_files_kept_on_disk_are_found_again_when_one_changes(monkeypatch, tmp_path):
+    """laws/sources.json holds what the laws reach under their names with each file's size and
+    time; a file that changed (here: a user's law file that now imports a helper) is a new search."""
+    from rled_redundant.userlaws import load_file
+
+    monkeypatch.setenv("RLED_REDUNDANT_CACHE", str(tmp_path / "cache"))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (tmp_path / "helper_mod.py").write_text("def h(q):\n    return 2.0 * q\n")
+    law = tmp_path / "my_law_mod.py"
+    law.write_text("def g(q):\n    return q\n")
+    first = accel._law_files([load_file(law).g])
+    assert str(law.resolve()) in first and not any(p.endswith("helper_mod.py") for p in first)
+    assert (tmp_path / "cache" / "laws" / "sources.json").is_file()
+    law.write_text("from helper_mod import h\n\n\ndef g(q):\n    return h(q)\n")
+    os.utime(law, ns=(time.time_ns(), time.time_ns() + 10**9))
+    for name in [m for m in sys.modules if "my_law_mod" in m]:
+        del sys.modules[name]
+    assert any(p.endswith("helper_mod.py") for p in accel._law_files([load_file(law).g]))
+
+
 def test_compile_remakes_a_damaged_c_library_even_when_the_forms_are_ready(monkeypatch, capsys):
     """Runs say "`rled-redundant compile` rebuilds it" of a damaged C library: the command must,
     though the configuration's form is marked ready (it used to print "ready" and stop)."""

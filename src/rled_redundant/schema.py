@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextvars
 import dataclasses
 import enum
+import functools
 import math
 import sys
 import types
@@ -79,7 +80,13 @@ class Frequency(NamedTuple):
 def parts(cls: type) -> dict[str, Part]:
     """The :class:`Part` of each field of a ``NamedTuple`` class, in order: from its annotation
     ``Annotated[float, Part(...)]`` (shape ()) or ``Annotated[np.ndarray, Part(...)]``, or a bare
-    ``Part(...)`` (which a type checker reads as the field's type: a Part)."""
+    ``Part(...)`` (which a type checker reads as the field's type: a Part). Read once per class
+    (its annotations are evaluated: a composition asks for them dozens of times)."""
+    return dict(_parts(cls))
+
+
+@functools.lru_cache(maxsize=512)
+def _parts(cls: type) -> dict[str, Part]:
     hints = cls.__annotations__  # a class's own (an empty dict when it has none)
     scope = vars(sys.modules[cls.__module__])
     out = {}
@@ -109,6 +116,12 @@ def _part(where: str, hint) -> Part:
                         f"annotate it Annotated[{'float' if wanted is float else 'np.ndarray'}, Part(...)], "
                         f"not Annotated[{base.__name__ if isinstance(base, type) else base}, ...].")
     return part
+
+
+@functools.lru_cache(maxsize=512)
+def _type_hints(cls: type) -> dict:
+    """``typing.get_type_hints(cls)``, evaluated once per class (each table of a scenario asks)."""
+    return typing.get_type_hints(cls)
 
 
 def shape_of(shape: Shape, dims: Mapping[str, int], where: str) -> tuple[int, ...]:
@@ -330,7 +343,7 @@ class Parameters:
         cls._values_type = values
 
     def __post_init__(self) -> None:
-        hints = typing.get_type_hints(type(self))
+        hints = _type_hints(type(self))
         for f in dataclasses.fields(self):
             meta = _meta(f)
             if meta is None:
@@ -386,7 +399,7 @@ class Parameters:
         if unknown:
             raise ScenarioError(f"Unknown key(s) {', '.join(f'{key}.{u}' for u in unknown)}; [{key}] takes: "
                                 f"{', '.join(sorted(fields))}.")
-        hints = typing.get_type_hints(cls)
+        hints = _type_hints(cls)
         kwargs = {}
         for name, value in table.items():
             nested = _nested_class(hints.get(name))

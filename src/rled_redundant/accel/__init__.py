@@ -30,7 +30,6 @@ import types
 from pathlib import Path
 
 from ..cache import cache_dir, write_whole
-from ..engine.compose import law_sources
 from ..engine.options import SimulationOptions, allocate
 from ..exceptions import CompileError
 from . import native, queue
@@ -69,12 +68,18 @@ def key(comp) -> str:
     import platform
     from importlib.metadata import version
 
-    digest = hashlib.sha256()
-    from . import small  # (its source is how the laws are compiled: a change of it is a new form)
+    from ..engine.compose import reachable_functions
 
+    digest = hashlib.sha256()
     for part in (comp.key(), version("numba"), version("llvmlite"), sys.version, platform.machine(),
-                 _processor(), str(native.library_path()), str(FORM_FORMAT), Path(small.__file__).read_text()):
+                 _processor(), str(native.library_path()), str(FORM_FORMAT)):
         digest.update(part.encode() + b"\0")
+    # every file the laws' compiled code depends on (the laws' cache folder's, :func:`_law_files`: a
+    # module a law imports — schema.py, … — as much as the law's own; small.py, how they are compiled):
+    # without them a form stayed "ready" over an edit of such a module, and numba compiled its laws
+    # again in the run that loaded it (minutes at its first step)
+    for path in _law_files([fn for fn in reachable_functions(comp.bindings.values()) if fn not in _providers()]):
+        digest.update(path.encode() + Path(path).read_bytes())
     _keys[id(comp)] = (comp, digest.hexdigest()[:20])
     return _keys[id(comp)][1]
 
@@ -104,13 +109,53 @@ def _laws_cache(laws) -> Path:
     laws, which no law module imports, are not in it."""
     import numba
 
-    from . import small, views
-
     digest = hashlib.sha256(numba.__version__.encode() + sys.version.encode() + _cpu().encode())
-    laws = [fn for fn in laws if fn not in _providers()]
-    for path in sorted({*law_sources(laws), native.__file__, views.__file__, small.__file__}):
+    for path in _law_files([fn for fn in laws if fn not in _providers()]):
         digest.update(str(path).encode() + Path(path).read_bytes())
     return cache_dir() / "laws" / digest.hexdigest()[:16]
+
+
+_SOURCES_KEPT = 64  # entries of the laws' files kept on disk (laws/sources.json)
+
+
+def _law_files(laws) -> list[str]:
+    """The files the compiled code of ``laws`` depends on, sorted: their
+    :func:`~rled_redundant.engine.compose.law_sources` (a parse of every module they reach, about
+    0.2 s) and the compiled forms this package gives numba (:mod:`.native`, :mod:`.views`,
+    :mod:`.small`). Kept in the cache (``laws/sources.json``) under the laws' names with each
+    file's size and time: taken from there while none of those files has changed (what the laws
+    reach can only change with one of them), else found again."""
+    from ..engine.compose import law_sources
+    from . import small, views
+
+    name = hashlib.sha256("\n".join(sorted(f"{fn.__module__}.{fn.__qualname__}:{inspect.getsourcefile(fn)}"
+                                             for fn in laws)).encode()).hexdigest()[:16]
+    where = cache_dir() / "laws" / "sources.json"
+    try:
+        kept = json.loads(where.read_text())
+    except (OSError, ValueError):
+        kept = {}
+    entry = kept.get(name) if isinstance(kept, dict) else None
+    if isinstance(entry, dict) and entry and all(_stamp(path) == stamp for path, stamp in entry.items()):
+        return sorted(entry)
+    files = sorted({*law_sources(laws), native.__file__, views.__file__, small.__file__})
+    kept = {k: v for k, v in list(kept.items())[-(_SOURCES_KEPT - 1):] if k != name} if isinstance(kept, dict) else {}
+    kept[name] = {path: _stamp(path) for path in files}
+    try:
+        where.parent.mkdir(parents=True, exist_ok=True)
+        write_whole(where, json.dumps(kept))
+    except OSError:  # a cache that cannot be written: found again next time
+        pass
+    return files
+
+
+def _stamp(path: str) -> list[int] | None:
+    """A file's size and modification time [ns], or None when it is not there."""
+    try:
+        found = os.stat(path)
+    except OSError:
+        return None
+    return [found.st_size, found.st_mtime_ns]
 
 
 def _providers() -> set:
