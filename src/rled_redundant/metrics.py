@@ -159,4 +159,5 @@ def summary(results: Results) -> dict:
         "final_time": results.final_time,
         "wall_time": results.wall_time,
         "engine": results.config.get("engine", ""),
+        "compiled_from": results.config.get("compiled_from"),  # [s] a run under auto that went on compiled
     }

@@ -39,7 +39,7 @@ def summary_text(results: Results, name: str | None = None, saved: str | Path | 
     pose = is_pose(results)
     name = name or (results.config.get("scenario") or {}).get("name") or "run"
     ended = f"{s['status']} at t = {s['final_time']:.3f} s" if s["status"] == "completed" else s["status"]
-    lines = [f"{name}: {ended} ({s['engine'] or '?'} engine, {s['wall_time']:.1f} s wall time)",
+    lines = [f"{name}: {ended} ({_engine(s)}, {s['wall_time']:.1f} s wall time)",
              f"  L²[e] per task coordinate (eq. 50): {_lengths(s['l2_e'], pose)}"]
     if s["l2_e_after_1s"]:
         lines.append(f"  L²[e] after the first second:       {_lengths(s['l2_e_after_1s'], pose)}")
@@ -101,7 +101,7 @@ def _row(results: Results) -> dict[str, str]:
         "peak |I| [A]": ", ".join(f"{v:.2f}" for v in s["peak_current"]) or "—",
         "peak |U| [V]": ", ".join(f"{v:.1f}" for v in s["peak_voltage"]) or "—",
         "peak |τ| [N·m]": ", ".join(f"{v:.2f}" for v in s["peak_torque"]) or "—",
-        "engine, wall [s]": f"{s['engine'] or '?'}, {s['wall_time']:.1f}",
+        "engine, wall [s]": f"{_engine(s).removesuffix(' engine')}, {s['wall_time']:.1f}",
     }
     if verdict is not None and verdict.tracking and verdict.tracking.get("judged"):
         row["RMS from the path / tolerance [mm]"] = (f"{1e3 * verdict.tracking['distance']:.3g} / "
@@ -116,3 +116,11 @@ def columns_text(runs: Sequence[tuple[str, Results]]) -> str:
     table = [["", *[label for label, _ in runs]]] + [[k, *[row.get(k, "—") for row in rows]] for k in keys]
     widths = [max(len(line[i]) for line in table) for i in range(len(table[0]))]
     return "\n".join("  ".join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip() for line in table)
+
+
+def _engine(s: dict) -> str:
+    """The path that ran, as the summary says it: "compiled engine", or "interpreted engine, then
+    compiled from t = 31.0 s" for a run whose compiled form became ready while it ran."""
+    if s.get("compiled_from") is not None:
+        return f"interpreted engine, then compiled from t = {s['compiled_from']:.1f} s"
+    return f"{s['engine'] or '?'} engine"

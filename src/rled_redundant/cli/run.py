@@ -132,7 +132,7 @@ def _say_before(args: argparse.Namespace, setup) -> frozenset:
                else "queued for the background compile for the next runs (one at a time; rled-redundant compile "
                f"--status; log: {started / 'prepare.log'})" if started is not None else state)
         print(f"rled-redundant: running {scenario.name} interpreted: the compiled form of this configuration "
-              f"is not ready ({why}).", file=sys.stderr)
+              f"is not ready ({why}); the run goes on compiled if it becomes ready meanwhile.", file=sys.stderr)
     return said
 
 

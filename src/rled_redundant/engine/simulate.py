@@ -35,8 +35,9 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
 
     ``engine``: "interpreted" runs the loop as Python; "compiled" needs its compiled form
     (:func:`rled_redundant.accel.status`; else an error that says how to make it); "auto" takes
-    the compiled form when it is ready and the interpreted path otherwise (the results' config
-    says which ran). A run that diverges or whose laws stop it (a singular Jacobian, …) ends
+    the compiled form when it is ready and the interpreted path otherwise, going on compiled from
+    the moment it becomes ready mid-run (the results' config says which ran, and ``compiled_from``
+    [s] when it switched). A run that diverges or whose laws stop it (a singular Jacobian, …) ends
     with a status saying why and keeps every sample before; Ctrl-C ends it with the status
     ``interrupted``, the samples kept. ``derive=False`` leaves out the controller's signals derived after
     the run (its Lyapunov function, its ``truth``), for a caller that reads none (a sweep's row)."""
@@ -48,9 +49,15 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
     s, work, logs, opts = allocate(comp, options)
     steps, params, chunk = opts.steps, comp.params(known, robot, options), 2000 if path == "compiled" else 250
     status, first = COMPLETED, 0
+    switch = _Switch(comp) if engine == "auto" and path == "interpreted" else None
     marks = []  # the joint state, work and status at the start of the last two chunks (to find a NaN's law)
     try:
         while first <= steps:
+            if switch is not None and (taken := switch.ready()) is not None:
+                # the compiled form became ready meanwhile (the background compile): the same arrays go on
+                # compiled — the state, work and logs are the engine's, whichever path steps them
+                runner, params, path, chunk = taken[0], comp.params(*taken[1:], options), "compiled", 2000
+                switch, config = None, {**(config or {}), "compiled_from": first * options.dt}
             marks = [*marks[-1:], (s.copy(), tuple(a.copy() for a in work), logs.status.copy())]
             # a law's NaN is said by name (the status), not as NumPy's warning; a law that calls os._exit
             # mid-run stops the run as one that raised (its samples kept), instead of ending the process unsaid
@@ -67,17 +74,8 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
     except KeyboardInterrupt as exc:
         status = f"{INTERRUPTED} at t = {logs.status[loop.STEP] * options.dt:.3f} s ({describe(exc)})"
     except (Exception, SystemExit, ExitCalled) as exc:  # noqa: BLE001 — a law's fault: its samples kept, the status names it
-        if isinstance(exc, (RledError, ArithmeticError, np.linalg.LinAlgError)) and not raised_in_user_code(exc):
-            status = _stopped(comp, logs, options, exc, s)  # a numerical stop (a singular matrix, …)
-            cause = _nonfinite_law(comp, runner, params, opts, options, marks, s, logs)
-            if cause and (cause.user or not _diagnosed(exc)):
-                # a law's NaN that then stopped another (a singular J⁺ of a NaN state): the law that began it —
-                # a user's always; the toolkit's unless the stop is a singular matrix, which _stopped diagnoses
-                # where it is (a massless link's M: the plant's NaN rate is its consequence, not its cause)
-                status = f"{_stop_word(cause, 'stopped at')} t = {logs.status[loop.STEP] * options.dt:.3f} s: {cause} (what then " \
-                         f"stopped it: {str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__})"
-        else:
-            status = _faulted(comp, logs, options, exc, s, work)
+        status = _law_stop(comp, exc, logs, options, s, work,
+                           lambda: _nonfinite_law(comp, runner, params, opts, options, marks, s, logs))
     if progress is not None and status == COMPLETED:
         progress(1.0)
     results = _results(comp, logs, s, status, options, config, path, time.perf_counter() - started, derive)
@@ -86,6 +84,23 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
         err.results = results
         raise err
     return results
+
+
+def _law_stop(comp: Composition, exc: BaseException, logs: Logs, options: SimulationOptions, s: np.ndarray,
+              work: Work, cause: Callable) -> str:
+    """The status of a run that a law's exception stopped: a numerical stop (a singular matrix, …),
+    or a law's NaN that then stopped another (``cause()``, the law that began it), or a fault."""
+    if isinstance(exc, (RledError, ArithmeticError, np.linalg.LinAlgError)) and not raised_in_user_code(exc):
+        status = _stopped(comp, logs, options, exc, s)  # a numerical stop (a singular matrix, …)
+        found = cause()
+        if found and (found.user or not _diagnosed(exc)):
+            # a law's NaN that then stopped another (a singular J⁺ of a NaN state): the law that began it —
+            # a user's always; the toolkit's unless the stop is a singular matrix, which _stopped diagnoses
+            # where it is (a massless link's M: the plant's NaN rate is its consequence, not its cause)
+            status = f"{_stop_word(found, 'stopped at')} t = {logs.status[loop.STEP] * options.dt:.3f} s: {found} (what then " \
+                     f"stopped it: {str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__})"
+        return status
+    return _faulted(comp, logs, options, exc, s, work)
 
 
 def _runner(comp: Composition, engine: str):
@@ -99,6 +114,33 @@ def _runner(comp: Composition, engine: str):
             module, handles = loaded
             return module, handles(known), handles(robot), "compiled"
     return interpreted(comp), known, robot, "interpreted"
+
+
+class _Switch:
+    """Under ``auto``, a run that began interpreted looks, about once a second between its chunks,
+    whether its compiled form has become ready (the compile queue's worker, or another process,
+    made it): ``ready()`` is then ``(module, known, robot)`` to go on with, once; else None."""
+
+    EVERY = 1.0  # [s] of wall time between two looks (a look reads a few files)
+
+    def __init__(self, comp: Composition) -> None:
+        from .. import accel
+
+        self.comp, self.accel = comp, accel if accel.available()[0] else None
+        self.next = time.perf_counter() + self.EVERY
+
+    def ready(self):
+        if self.accel is None or time.perf_counter() < self.next:
+            return None
+        self.next = time.perf_counter() + self.EVERY
+        if self.accel.status(self.comp) != "ready":
+            return None
+        loaded = self.accel.load(self.comp)
+        if loaded is None:  # damaged, said by load: the run goes on interpreted
+            self.accel = None
+            return None
+        module, handles = loaded
+        return module, handles(self.comp.system.known), handles(self.comp.system.plant.values.robot)
 
 
 def _divergence(comp: Composition, logs: Logs, options: SimulationOptions, cause: Callable[[], str]) -> str:
