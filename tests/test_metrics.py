@@ -118,7 +118,8 @@ def test_summary_collects_everything():
     s = summary(res)
     assert set(s) == {"l2_e", "l2_e_after_1s", "l2_e_N", "peak_current", "peak_voltage", "peak_current_after_1s",
                       "peak_voltage_after_1s", "peak_torque", "l2_e_per_lap", "networks", "status", "final_time",
-                      "wall_time", "engine"}
+                      "wall_time", "engine", "compiled_from"}
+    assert s["compiled_from"] is None  # the run did not switch paths
     assert s["l2_e_per_lap"] == [] and s["networks"] == {}   # no period recorded, no networks
     assert s["l2_e"] == l2_per_coordinate(res)
     assert s["l2_e_after_1s"] == l2_per_coordinate(res, 1.0) != s["l2_e"]
