@@ -462,7 +462,7 @@ def test_a_closed_pipe_ends_a_command_quietly():
 def test_ctrl_c_while_the_commands_load_is_one_line(monkeypatch, capsys):
     from rled_redundant import cli
 
-    def ctrl_c():
+    def ctrl_c(*argv):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(cli, "build_parser", ctrl_c)
@@ -629,3 +629,19 @@ def test_dt_keeps_a_sampled_controllers_rate(tmp_path, capsys):
     with pytest.raises(RledError, match=r"--dt 0.0003: the controller samples every 4 ms .* give a step that divides"):
         scenario_for(parse(["run", str(sampled), "--dt", "3e-4"]))
     assert scenario_for(parse(["run", "paper", "--dt", "5e-4"])).simulation.control_period is None
+
+
+def test_a_commands_parser_imports_no_other_commands_modules():
+    """``run`` builds its own parser whole and names the others only: the sweeps', tune's, compare's
+    and replay's modules stay unimported (a fifth of a second of its start-up); its arguments parse
+    as with the whole parser."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from rled_redundant.cli import build_parser; build_parser(['--debug', 'run', 'paper']); "
+            "print(sorted(m for m in ('rled_redundant.sweep', 'rled_redundant.tune', 'rled_redundant.compare', "
+            "'rled_redundant.replay', 'rled_redundant.show') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    argv = ["run", "paper", "--horizon", "2", "--engine", "interpreted"]
+    assert vars(build_parser(argv).parse_args(argv)) == vars(build_parser().parse_args(argv))

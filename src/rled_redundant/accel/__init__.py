@@ -261,15 +261,26 @@ def _prepare_numba(namespace: dict) -> None:
             continue
         # compiled once per signature, kept in the laws' cache, from its source with its small
         # linear algebra as loops (:mod:`.small`)
-        overload(fn, jit_options={"cache": True}, strict=False)(_implementation(small.rewrite(fn)))
+        overload(fn, jit_options={"cache": True}, strict=False)(_implementation(fn))
         if fn.__module__ != module:
             _registered.add(fn)  # (a law shared by configurations is registered once per process)
     namespace["run"] = njit(cache=True)(namespace["run"])
 
 
-def _implementation(fn):
-    """numba's overload of a law: its implementation is ``fn``, whatever the argument types."""
-    return lambda *args, **kwargs: fn
+def _implementation(law):
+    """numba's overload of a law: its implementation, whatever the argument types, is the law from its
+    own source with its small linear algebra as loops (:func:`.small.rewrite`), made when numba first
+    types a call of it — never when the compiled code comes from the cache (a run's start-up: about
+    5 ms a law, 23 laws for the paper's case)."""
+    made = []
+
+    def implementation(*args, **kwargs):
+        if not made:
+            from . import small
+
+            made.append(small.rewrite(law))
+        return made[0]
+    return implementation
 
 
 def load(comp, required: bool = False):

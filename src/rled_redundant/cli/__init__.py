@@ -28,7 +28,7 @@ __all__ = ["main", "build_parser"]
 def main(argv: list[str] | None = None) -> int:
     install()  # SIGTERM and SIGHUP stop a command as Ctrl-C does: what it computed is kept and said
     try:
-        args = build_parser().parse_args(argv)  # (it imports the commands' modules: a second or so)
+        args = build_parser(sys.argv[1:] if argv is None else argv).parse_args(argv)  # (the named command's)
     except KeyboardInterrupt as exc:
         print(f"\nrled-redundant: interrupted ({describe(exc)}).", file=sys.stderr)
         return exit_status(exc)

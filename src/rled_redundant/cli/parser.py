@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import argparse
-
-from . import compile as compile_cmd
-from . import reproduce, run, scenarios, sweep
+import importlib
 
 __all__ = ["build_parser", "DESCRIPTION"]
 
@@ -77,12 +75,38 @@ def _add_show(sub) -> None:
     p.set_defaults(func=show_command)
 
 
-def build_parser() -> argparse.ArgumentParser:
+#: Each command and what adds its parser: a function here, or ``module:function`` of this package
+#: (imported only when its command is built).
+_COMMANDS = {"reproduce": "cli.reproduce:add_parser", "run": "cli.run:add_parser", "tune": _add_tune,
+             "sweep": "cli.sweep:add_parser", "compare": _add_compare, "compile": "cli.compile:add_parser",
+             "scenarios": "cli.scenarios:add_parser", "replay": _add_replay, "show": _add_show}
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The whole parser; given ``argv`` that names a command, that command's parser whole and the
+    others by name only, so that a run does not import the modules of the other commands (the
+    sweeps', tune's, compare's, replay's: about a fifth of a second of its start-up)."""
     parser = argparse.ArgumentParser(prog="rled-redundant", description=DESCRIPTION)
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error (for a bug report)")
     parser.set_defaults(engine=None, quiet=False)  # (what a command without --engine or --quiet has)
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (reproduce.add_parser, run.add_parser, _add_tune, sweep.add_parser, _add_compare,
-                compile_cmd.add_parser, scenarios.add_parser, _add_replay, _add_show):
-        add(sub)
+    chosen = _named(argv)
+    for name, add in _COMMANDS.items():
+        if chosen is not None and name != chosen:
+            sub.add_parser(name)  # (never shown: the parse goes to the chosen command)
+        elif callable(add):
+            add(sub)
+        else:
+            module, function = add.split(":")
+            getattr(importlib.import_module(f"rled_redundant.{module}"), function)(sub)
     return parser
+
+
+def _named(argv: list[str] | None) -> str | None:
+    """The command ``argv`` names (its first word, after the options of the whole command), or None
+    (no argv, a request for the whole help, or no command: the whole parser says what is wrong)."""
+    for word in argv or ():
+        if word == "--debug":
+            continue
+        return word if word in _COMMANDS else None
+    return None
