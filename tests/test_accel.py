@@ -61,6 +61,16 @@ def test_importing_the_package_starts_no_compiler_and_no_process():
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
 
 
+def test_a_forms_key_and_status_import_no_compiler():
+    """A run asks for its form's key and status before its first step, also when it then runs
+    interpreted: neither imports numba nor llvmlite (a second or more of its start-up)."""
+    code = ("import sys; from rled_redundant import accel; from rled_redundant.scenario import build, load_scenario; "
+            "comp = build(load_scenario('paper')).composition; accel.key(comp); accel.status(comp); "
+            "print(sorted(m for m in ('numba', 'llvmlite') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
 def test_a_run_with_no_compiled_form_goes_interpreted_at_once():
     setup = build(paper_scenario("g1").replace(**{"simulation.horizon": 0.05}))
     assert accel.status(setup.composition) in ("missing", "ready")

@@ -129,3 +129,17 @@ def test_a_rewritten_law_compiles_and_gives_numpys_numbers(compiled):
     J = np.random.default_rng(2).normal(size=(2, 3))
     for got, want in zip(njit(shipped)(J), pseudo_inverse(J)):
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14)
+
+
+def test_a_laws_overload_is_its_rewrite_made_once_when_numba_first_types_it(monkeypatch):
+    """Registering a law with numba (each run that loads a compiled form) rewrites nothing: the
+    rewrite is made at the first typing of a call (a compile), once, and is the law's rewrite."""
+    from rled_redundant import accel
+
+    calls, real = [], small.rewrite
+    monkeypatch.setattr(small, "rewrite", lambda fn: calls.append(fn) or real(fn))
+    implementation = accel._implementation(pseudo_inverse)
+    assert calls == []
+    first = implementation("the argument types")
+    assert first is implementation("other argument types") and calls == [pseudo_inverse]
+    assert first is not pseudo_inverse and first.__code__.co_filename == pseudo_inverse.__code__.co_filename

@@ -126,7 +126,6 @@ def _law_files(laws) -> list[str]:
     file's size and time: taken from there while none of those files has changed (what the laws
     reach can only change with one of them), else found again."""
     from ..engine.compose import law_sources
-    from . import small, views
 
     name = hashlib.sha256("\n".join(sorted(f"{fn.__module__}.{fn.__qualname__}:{inspect.getsourcefile(fn)}"
                                              for fn in laws)).encode()).hexdigest()[:16]
@@ -138,7 +137,8 @@ def _law_files(laws) -> list[str]:
     entry = kept.get(name) if isinstance(kept, dict) else None
     if isinstance(entry, dict) and entry and all(_stamp(path) == stamp for path, stamp in entry.items()):
         return sorted(entry)
-    files = sorted({*law_sources(laws), native.__file__, views.__file__, small.__file__})
+    here = Path(__file__).parent  # (the files of views and small, not the modules: they import numba)
+    files = sorted({*law_sources(laws), native.__file__, str(here / "views.py"), str(here / "small.py")})
     kept = {k: v for k, v in list(kept.items())[-(_SOURCES_KEPT - 1):] if k != name} if isinstance(kept, dict) else {}
     kept[name] = {path: _stamp(path) for path in files}
     try:
