@@ -16,8 +16,9 @@ from .budget import DEFAULT_BUDGET, SHORTEST, Clock, StepCost, compiled_form, me
 from .choose import Prepared, Tuning, prepare, round_down, toml, tune
 from .actuators import GAIN_CUT, gains_cut
 from .rules import answers
+from .tracking import fit_step
 
-__all__ = ["Checked", "tune_and_check", "check_horizon", "l2_text", "UNCHECKED", "LEVELS", "PERIODS", "FIXES"]
+__all__ = ["Checked", "tune_and_check", "predicted_tuning", "check_horizon", "l2_text", "UNCHECKED", "LEVELS", "PERIODS", "FIXES"]
 
 #: How many periods of the reference a check covers at least.
 PERIODS = 2.0
@@ -79,7 +80,9 @@ def tune_and_check(scenario, *, target: float = 5e-3, horizon: float | None = No
             say(line)
     run = _Checks(target=target, engine=engine, say=say, clock=Clock(budget), prepared=prepared,
                   retune=lambda dt, share: tune(scenario, dt=dt, prepared=prepared, gains_share=share))
-    tuning = tune(scenario, prepared=prepared)
+    tuning, said = predicted_tuning(scenario, prepared, target, halvings)
+    for line in said:
+        say(line)
     horizon = check_horizon(tuning, horizon)
     run.cost = measure(tuning.scenario, engine)
     say(_plan(run.cost, tuning.scenario.simulation.dt, horizon, halvings, budget))
@@ -99,6 +102,12 @@ def tune_and_check(scenario, *, target: float = 5e-3, horizon: float | None = No
         best = Checked(answered, best.results, best.l2_after_1s, best.verdict)
     best.unchecked = run.unchecked
     return best
+
+
+def predicted_tuning(scenario, prepared: Prepared, target: float, halvings: int) -> tuple[Tuning, list[str]]:
+    """What tune writes without a check: the tuning at the step the predicted tracking error needs
+    (:func:`~rled_redundant.tune.tracking.fit_step`), and what was said."""
+    return fit_step(tune(scenario, prepared=prepared), _retune(scenario, prepared), target, halvings)
 
 
 @dataclass
@@ -188,6 +197,11 @@ class _Checks:
             self.say(f"the compiled form of this configuration is {state} (in the background, "
                      "rled-redundant compile --status): the checks run interpreted until it is ready")
         self.states.add(state)
+
+
+def _retune(scenario, prepared: Prepared):
+    """(dt, why) -> the tuning at that step, for :func:`~rled_redundant.tune.tracking.fit_step`."""
+    return lambda dt, why: tune(scenario, dt=dt, prepared=prepared, why=why)
 
 
 def _gains_of(tuning: Tuning) -> list:

@@ -114,12 +114,13 @@ def prepare(scenario, share: float = SHARE) -> Prepared:
 
 
 def tune(scenario, *, share: float = SHARE, dt: float | None = None, force: bool = False,
-         prepared: Prepared | None = None, gains_share: float = 1.0) -> Tuning:
+         prepared: Prepared | None = None, gains_share: float = 1.0, why: str | None = None) -> Tuning:
     """The tuned scenario and the reason of each choice (see the package's docstring); ``dt``
     another step than the scenario's, ``force`` choose the gains even where the scenario's fit;
     ``prepared`` what :func:`prepare` made of ``scenario`` (made here without it); ``gains_share``
     the share of the step's budget of modes the gains take (below 1 after a check whose
-    actuators reached their bounds, :func:`~rled_redundant.tune.actuators.gains_cut`)."""
+    actuators reached their bounds, :func:`~rled_redundant.tune.actuators.gains_cut`); ``why`` the
+    reason of the given ``dt``."""
     from ..scenario import build
 
     prepared = prepared or prepare(scenario)
@@ -128,7 +129,7 @@ def tune(scenario, *, share: float = SHARE, dt: float | None = None, force: bool
     path = path_configurations(setup)
     step = path_step(setup, path)
     choices = list(prepared.choices)
-    choices += _step(setup, path, step, share, dt)
+    choices += _step(setup, path, step, share, dt, why)
     dt = next((c.value for c in reversed(choices) if c.key == "simulation.dt"), scenario.simulation.dt)
     gains, notes = _gains(setup, path, step, share, float(dt), force, gains_share)
     motors = _motors(setup, path, step, float(dt))
@@ -138,7 +139,7 @@ def tune(scenario, *, share: float = SHARE, dt: float | None = None, force: bool
                   period=setup.config.get("reference_period"))
 
 
-def _step(setup, path, step: float, share: float, dt: float | None) -> list[Choice]:
+def _step(setup, path, step: float, share: float, dt: float | None, why: str | None = None) -> list[Choice]:
     """dt: the given one, shorter when the plant's own fast modes need it whatever the gains —
     the motors' electrical R/L, their electromechanical mode with the joint they drive
     (:func:`electromechanical_mode`), and friction's damping on the lightest joint, λ_max(M⁻¹) ∂F/∂q̇."""
@@ -158,7 +159,7 @@ def _step(setup, path, step: float, share: float, dt: float | None) -> list[Choi
         return [Choice("simulation.dt", dividing_step(sim.horizon, round_down(needed)),
                        f"{what} = {fastest:.3g} 1/s needs dt ≤ {needed:.2g} s for RK4 (was {dt:g})")]
     if given is not None and given != sim.dt:
-        return [Choice("simulation.dt", float(dt), "a shorter step for a faster loop (see the check below)")]
+        return [Choice("simulation.dt", float(dt), why or "a shorter step for a faster loop (see the check below)")]
     return []
 
 

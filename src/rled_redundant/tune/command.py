@@ -7,8 +7,8 @@ from pathlib import Path
 from ..exceptions import RledError
 from ..outputs import hold
 from .budget import DEFAULT_BUDGET
-from .check import tune_and_check
-from .choose import prepare, tune
+from .check import predicted_tuning, tune_and_check
+from .choose import prepare
 from .files import base_for, write
 
 __all__ = ["add_tune_arguments", "tune_command"]
@@ -71,7 +71,10 @@ def _tune_into(args, scenario, out: Path) -> int:
         say(line)
     unchecked = []
     if args.no_check:
-        tuning, verdict, good = tune(scenario, prepared=prepared), None, True
+        tuning, said = predicted_tuning(scenario, prepared, args.target * 1e-3, args.halvings)
+        for line in said:
+            say(line)
+        verdict, good = None, True
     else:
         say(f"tune {scenario.name}: choosing, then checking each choice by a run "
             + ("over the scenario's horizon or two periods of the reference" if args.horizon is None
