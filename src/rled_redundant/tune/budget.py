@@ -19,7 +19,7 @@ from typing import NamedTuple
 from ..exceptions import RledError
 
 __all__ = ["Clock", "StepCost", "OutOfBudget", "measure", "check_steps", "compiled_form", "DEFAULT_BUDGET",
-           "PROBE_STEPS", "PROBE_LONGER"]
+           "PROBE_STEPS", "PROBE_LONGER", "SAFETY"]
 
 #: [s] the checks' budget without ``--budget``.
 DEFAULT_BUDGET = 180.0
@@ -29,6 +29,8 @@ PROBE_STEPS = 40
 PROBE_LONGER = 4
 #: [s] the shortest check worth running (its L²[e] after the first second needs more than a second).
 SHORTEST = 1.5
+#: The margin on a step's cost for what cannot be stopped once it runs (the step check's windows).
+SAFETY = 1.3
 
 
 class OutOfBudget(RledError):

@@ -12,13 +12,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..engine.options import whole_steps
-from .budget import DEFAULT_BUDGET, SHORTEST, Clock, StepCost, compiled_form, measure
+from .budget import DEFAULT_BUDGET, SAFETY, SHORTEST, Clock, StepCost, compiled_form, measure
 from .choose import Prepared, Tuning, prepare, round_down, toml, tune
 from .actuators import GAIN_CUT, gains_cut
 from .rules import answers
 from .tracking import fit_step
 
-__all__ = ["Checked", "tune_and_check", "predicted_tuning", "check_horizon", "l2_text", "UNCHECKED", "LEVELS", "PERIODS", "FIXES"]
+__all__ = ["Checked", "tune_and_check", "predicted_tuning", "as_far_as_it_ran", "check_horizon", "l2_text", "UNCHECKED", "LEVELS", "PERIODS", "FIXES"]
 
 #: How many periods of the reference a check covers at least.
 PERIODS = 2.0
@@ -62,7 +62,7 @@ def check_horizon(tuning: Tuning, given: float | None = None) -> float:
 
 def tune_and_check(scenario, *, target: float = 5e-3, horizon: float | None = None, halvings: int = 3,
                    engine: str = "auto", log=None, prepared: Prepared | None = None,
-                   budget: float = DEFAULT_BUDGET) -> Checked:
+                   budget: float = DEFAULT_BUDGET, started: float | None = None, reserve: float = 0.0) -> Checked:
     """:func:`~rled_redundant.tune.choose.tune` at the scenario's step, then at half of it, …
     (``halvings`` times), each checked by a run over :func:`check_horizon` with its verdict and
     the step check, until one is valid with L²[e] after the first second at most ``target`` [m]
@@ -70,7 +70,9 @@ def tune_and_check(scenario, *, target: float = 5e-3, horizon: float | None = No
     else among all). Where a check falls short for a reason a rule answers
     (:func:`~rled_redundant.tune.rules.answers`), the rule's choices are said and checked again
     at the same step, and kept for the steps after. The checks' estimate is said first, and
-    they stop at ``budget`` [s] (the best so far kept, what was not checked said).
+    they stop at ``budget`` [s] from ``started`` (a :func:`time.perf_counter` reading: the command's
+    start; default now) less ``reserve`` [s] (for what comes after them), the best so far kept, what
+    was not checked said.
     ``prepared``: what :func:`~rled_redundant.tune.choose.prepare` made of ``scenario`` (made
     and said here without it)."""
     say = log or (lambda line: None)
@@ -78,12 +80,20 @@ def tune_and_check(scenario, *, target: float = 5e-3, horizon: float | None = No
         prepared = prepare(scenario)
         for line in prepared.said():
             say(line)
-    run = _Checks(target=target, engine=engine, say=say, clock=Clock(budget), prepared=prepared,
+    run = _Checks(target=target, engine=engine, say=say, clock=Clock(max(budget - reserve, 0.0),
+                                                                  **({} if started is None else {"started": started})),
+                  prepared=prepared,
                   retune=lambda dt, share: tune(scenario, dt=dt, prepared=prepared, gains_share=share))
     tuning, said = predicted_tuning(scenario, prepared, target, halvings)
     for line in said:
         say(line)
     horizon = check_horizon(tuning, horizon)
+    if engine == "auto":  # queued first, so that the step's cost is measured as the checks will take it
+        state = compiled_form(tuning.scenario)
+        if state != "ready":
+            say(f"the compiled form of this configuration is {state} (in the background, rled-redundant compile "
+                "--status): the checks run interpreted until it is ready")
+        run.states.add(state)
     run.cost = measure(tuning.scenario, engine)
     say(_plan(run.cost, tuning.scenario.simulation.dt, horizon, halvings, budget))
     for level in range(halvings + 1):
@@ -142,7 +152,8 @@ class _Checks:
         for fix in range(FIXES + 1):
             current = tuning.with_choices(self.extra)
             self.compiled(current.scenario)
-            checked = _within_budget(current, horizon, self.cost, self.clock, self.engine, self.say, self.unchecked)
+            checked, self.cost = _within_budget(current, horizon, self.cost, self.clock, self.engine, self.say,
+                                                self.unchecked)
             if checked is None:
                 return True
             answering, self.open = self.open is not None and self.open[1] is self.best, None
@@ -221,9 +232,9 @@ def _plan(cost: StepCost, dt: float, horizon: float, halvings: int, budget: floa
 
 
 def _within_budget(tuning: Tuning, horizon: float, cost: StepCost, clock: Clock, engine: str, say,
-                   unchecked: list[str]) -> Checked | None:
+                   unchecked: list[str]) -> tuple[Checked | None, StepCost]:
     """A check that fits what is left of the budget (its horizon shortened to fit), or None and
-    the check said as not run."""
+    the check said as not run; and the step's cost as the check measured it."""
     dt = tuning.scenario.simulation.dt
     left = clock.left()
     fits, step_check = min(horizon, cost.horizon_within(left, dt)), True
@@ -233,31 +244,63 @@ def _within_budget(tuning: Tuning, horizon: float, cost: StepCost, clock: Clock,
         unchecked.append(f"dt = {dt:g} s not checked: its {horizon:g} s check would take about "
                          f"{cost.check(horizon, dt):.0f} s, {max(left, 0):.0f} s of the budget were left")
         say(unchecked[-1])
-        return None
+        return None, cost
     if fits < horizon or not step_check:
         unchecked.append(f"dt = {dt:g} s checked over {fits:.3g} s instead of {horizon:g} s"
                          f"{'' if step_check else ', without the step check'} (the budget)")
         say(unchecked[-1])
-    checked = _check(tuning, fits, engine, say, clock, step_check)
+    checked, measured, stepped = _check(tuning, fits, engine, say, clock, cost, step_check)
+    if step_check and checked.results.completed and not stepped:
+        unchecked.append(f"dt = {dt:g} s checked without the step check (the budget)")
     if clock.ran_out is not None:
         unchecked.append(f"dt = {dt:g} s: its check stopped at t = {clock.ran_out:.3g} s of {fits:.3g} s "
                          "(the budget ended)")
         say(unchecked[-1])
+        if clock.ran_out >= SHORTEST:
+            checked.verdict = as_far_as_it_ran(checked.verdict, clock.ran_out)
+            say(f"dt = {dt:g} s: {checked.verdict['level']} as far as it ran")
         clock.ran_out = None
-    return checked
+    return checked, measured
 
 
-def _check(tuning: Tuning, horizon: float, engine: str, say, clock: Clock, step_check: bool = True) -> Checked:
-    """One check: a ``horizon`` run of the tuned scenario, its verdict and the step check, said."""
+def as_far_as_it_ran(verdict: dict, until: float) -> dict:
+    """The verdict on a check the budget stopped at ``until`` [s], as far as it ran: without the
+    run's stop among its reasons, its level that of the others (a note says where it stopped)."""
+    reasons = [r for r in verdict["reasons"] if r["code"] != "stopped"]
+    severities = {r["severity"] for r in reasons}
+    level = "invalid" if "invalid" in severities else "valid with warnings" if "warning" in severities else "valid"
+    note = {"code": "budget", "severity": "note", "message": f"tune: the check judged as far as it ran, to t = "
+            f"{until:.3g} s (the budget ended there)", "figures": {"until": until}}
+    return {**verdict, "level": level, "reasons": [*reasons, note]}
+
+
+def _check(tuning: Tuning, horizon: float, engine: str, say, clock: Clock, cost: StepCost,
+           step_check: bool = True) -> tuple[Checked, StepCost, bool]:
+    """One check: a ``horizon`` run of the tuned scenario (stopped where the budget ends), then the
+    step check when what is left of the budget holds it at the step's cost the run itself took
+    (its windows cannot be stopped), its verdict said; the step's cost as the run measured it, and
+    whether the step check ran."""
     from ..metrics import l2_per_coordinate
-    from ..scenario import run
+    from ..scenario import build, judge_run, run
 
     dt = tuning.scenario.simulation.dt
     check = tuning.scenario.replace(**{"simulation.horizon": whole_steps(horizon, dt)})
     started = time.perf_counter()
     say(f"dt = {dt:g} s: checking by a {horizon:g} s run" + (" and the step check (its first second at dt and dt/2) …"
                                                              if step_check else " …"))
-    results = run(check, engine=engine, check_step=step_check, progress=clock.watch(horizon))
+    results = run(check, engine=engine, progress=clock.watch(horizon))
+    wall = time.perf_counter() - started
+    steps = results.final_time / dt
+    if steps >= 100:  # the step's cost as this run took it (the machine's load as it is now)
+        cost = cost._replace(step=max(1e-9, (wall - cost.build) / steps), path=str(results.config.get("engine",
+                                                                                                      cost.path)))
+    window = 3.0 * min(1.0, horizon) / dt * cost.step * SAFETY
+    if step_check and results.completed and clock.left() < window:
+        say(f"dt = {dt:g} s: the step check not run: it would take about {window:.0f} s, {max(clock.left(), 0):.0f} s "
+            "of the budget are left")
+        step_check = False
+    if step_check and results.completed:
+        results.verdict = judge_run(build(check), results, engine=engine, check_step=True).to_dict()
     late = results.final_time > 1.0
     l2 = l2_per_coordinate(results, 1.0) if late else l2_per_coordinate(results)
     pose = tuning.scenario.robot.task.value == "pose"
@@ -265,7 +308,7 @@ def _check(tuning: Tuning, horizon: float, engine: str, say, clock: Clock, step_
         f"{l2_text(l2, pose)} ({time.perf_counter() - started:.1f} s)")
     for reason in results.verdict["reasons"]:
         say(f"    {reason['severity']}: {reason['message']}")
-    return Checked(tuning, results, l2, results.verdict)
+    return Checked(tuning, results, l2, results.verdict), cost, step_check and results.completed
 
 
 def l2_text(l2, pose: bool) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from ..exceptions import RledError
@@ -11,7 +12,10 @@ from .check import predicted_tuning, tune_and_check
 from .choose import prepare
 from .files import base_for, write
 
-__all__ = ["add_tune_arguments", "tune_command"]
+__all__ = ["add_tune_arguments", "tune_command", "RESERVE"]
+
+#: [s] of ``--budget`` kept for what comes after the checks (the file, the lines said) and the start before them.
+RESERVE = 5.0
 
 
 def add_tune_arguments(p) -> None:
@@ -28,9 +32,9 @@ def add_tune_arguments(p) -> None:
     p.add_argument("--halvings", type=int, default=3,
                    help="how many times the step may be halved until the check passes (default: %(default)s)")
     p.add_argument("--budget", type=float, default=DEFAULT_BUDGET, metavar="SECONDS",
-                   help="the wall time the check runs may take [s]: their estimate is said before they run, a check "
-                        "that does not fit is shortened or not run, and the best file found is written with what "
-                        "was not checked (default: %(default)s)")
+                   help="the wall time tune may take [s], from its start to the file written: the checks' estimate "
+                        "is said before they run, a check that does not fit is shortened or not run, and the best "
+                        "file found is written with what was not checked (default: %(default)s)")
     p.add_argument("--no-check", action="store_true", help="choose and write, without the check runs")
     p.add_argument("--engine", default="auto", choices=("auto", "interpreted", "compiled"),
                    help="the check runs' engine: auto the compiled path when its form is ready, else "
@@ -58,13 +62,14 @@ def tune_command(args) -> int:
     if args.target <= 0 or (args.horizon is not None and args.horizon <= 0) or args.halvings < 0 \
             or not args.budget > 0:
         raise RledError("--target, --horizon and --budget must be positive and --halvings 0 or more.")
+    started = time.perf_counter()  # the budget holds the whole command from here
     scenario = load_scenario(args.scenario)
     out = _out(args, scenario)
     with hold(out, "this tune"):
-        return _tune_into(args, scenario, out)
+        return _tune_into(args, scenario, out, started)
 
 
-def _tune_into(args, scenario, out: Path) -> int:
+def _tune_into(args, scenario, out: Path, started: float) -> int:
     say = lambda line: print(line, flush=True)  # noqa: E731
     prepared = prepare(scenario)
     for line in prepared.said():  # before anything else: what the scenario brings to the arm
@@ -81,7 +86,7 @@ def _tune_into(args, scenario, out: Path) -> int:
                else f"of {args.horizon:g} s") + " (with the step check)")
         checked = tune_and_check(scenario, target=args.target * 1e-3, horizon=args.horizon, halvings=args.halvings,
                                  engine=args.engine, log=lambda line: say("  " + line), prepared=prepared,
-                                 budget=args.budget)
+                                 budget=args.budget, started=started, reserve=RESERVE)
         tuning, verdict, unchecked = checked.tuning, checked.verdict, checked.unchecked
         good = checked.good(args.target * 1e-3)
     for note in tuning.notes:

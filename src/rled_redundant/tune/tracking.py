@@ -25,6 +25,8 @@ __all__ = ["predicted", "over_goal", "fit_step", "GOAL_SHARE"]
 
 #: The share of the tolerance (and of ``--target``) the predicted error may take.
 GOAL_SHARE = 0.5
+#: A shorter step whose prediction is not below this share of the longer one's did not help (the scenario's own gains).
+FALLS = 0.9
 
 
 def predicted(setup, path: np.ndarray | None = None) -> np.ndarray | None:
@@ -78,15 +80,20 @@ def fit_step(tuning, retune, target: float, halvings: int):
     (``retune(dt, why)``) and predicted again, at most ``halvings`` times; and what was said."""
     from ..scenario import build
 
-    said = []
-    for _ in range(halvings):
+    said, before = [], None
+    for _ in range(halvings + 1):
         setup = build(tuning.scenario)
         error = predicted(setup)
         if error is None:
             return tuning, said
-        over = over_goal(setup, error, target)
         dt = tuning.scenario.simulation.dt
-        if over is None:
+        if before is not None and not np.max(error) < FALLS * np.max(before[1]):
+            said[-1] = (f"the tracking error predicted before any check is {before[2]} at dt = "
+                        f"{before[0].scenario.simulation.dt:g} s, and no smaller at {dt:g} s (the gains are the "
+                        "scenario's own, which a shorter step does not change): the step kept, the check says")
+            return before[0], said
+        over = over_goal(setup, error, target)
+        if over is None or len(said) == halvings:
             if said:
                 said.append(f"at dt = {dt:g} s the predicted error is {', '.join(f'{1e3 * x:.3g}' for x in error)} mm")
             return tuning, said
@@ -95,5 +102,5 @@ def fit_step(tuning, retune, target: float, halvings: int):
                f"controller does not know), is {over[1]} at dt = {dt:g} s; it falls as dt² with the gains the step "
                "allows")
         said.append(f"simulation.dt = {shorter:g}: {why}")
-        tuning = retune(shorter, why)
+        before, tuning = (tuning, error, over[1]), retune(shorter, why)
     return tuning, said
