@@ -75,9 +75,14 @@ class Clock:
         return time.perf_counter() - self.started
 
     def watch(self, horizon: float):
-        """A run's progress callback that stops it (:class:`OutOfBudget`) when the budget ends."""
+        """A run's progress callback that stops it (:class:`OutOfBudget`) where the budget would end
+        before its next call (the run's chunks take as long as the last one did)."""
+        last = [time.perf_counter()]
+
         def progress(share: float) -> None:
-            if self.left() <= 0.0 and share < 1.0:
+            now = time.perf_counter()
+            chunk, last[0] = now - last[0], now
+            if self.left() <= chunk and share < 1.0:
                 self.ran_out = share * horizon
                 raise OutOfBudget(f"tune's budget of {self.seconds:g} s ended here (--budget)")
         return progress
