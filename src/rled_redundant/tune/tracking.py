@@ -18,13 +18,15 @@ import numpy as np
 
 from ..engine.options import round_down
 from ..plant import friction, sinusoids
-from ..verdict import _against, reference_extent
+from ..verdict import reference_extent
 from .path import path_configurations, path_step
 
 __all__ = ["predicted", "over_goal", "fit_step", "GOAL_SHARE"]
 
 #: The share of the tolerance (and of ``--target``) the predicted error may take.
 GOAL_SHARE = 0.5
+#: [m] the least tracking tolerance (the verdict's, for a path of no extent).
+LEAST = 1e-3
 #: A shorter step whose prediction is not below this share of the longer one's did not help (the scenario's own gains).
 FALLS = 0.9
 
@@ -33,9 +35,9 @@ def predicted(setup, path: np.ndarray | None = None) -> np.ndarray | None:
     """[m] (rad for a pose task's orientation) the RMS along the path of |J K₁⁻¹ τ_u| / α per task
     coordinate (see the module docstring); None for a controller without gains K₁ and α."""
     gains = setup.system.controller.values.gains
-    K1, alpha = getattr(gains, "K1", None), getattr(gains, "alpha", None)
-    if K1 is None or alpha is None:
+    if not {"K1", "alpha"} <= set(type(gains)._fields):
         return None
+    K1, alpha = gains.K1, gains.alpha
     path = path_configurations(setup) if path is None else path
     step = path_step(setup, path)
     true, known, values = setup.true_model, setup.known_model, setup.system.plant.values
@@ -63,7 +65,8 @@ def over_goal(setup, error: np.ndarray, target: float) -> tuple[float, str] | No
     period = setup.config.get("reference_period") or 0.0
     position = error[:3] if setup.true_model.task.value == "pose" else error
     extent = reference_extent(setup.system.reference, max(scenario.simulation.horizon, period))[:position.size]
-    tolerance = _against(0.0, extent, spec.tracking_tolerance, spec.tracking_share, 1e-3, "m", "")["tolerance"]
+    # (the verdict's default tolerance, verdict.tracking: given, else its share of the largest extent, 1 mm at least)
+    tolerance = spec.tracking_tolerance or max(spec.tracking_share * float(np.max(extent)), LEAST)
     over = [(float(np.linalg.norm(position)) / (GOAL_SHARE * tolerance),
              f"{1e3 * float(np.linalg.norm(position)):.3g} mm (RMS over the coordinates), over {GOAL_SHARE:.0%} of the "
              f"verdict's tracking tolerance {1e3 * tolerance:.3g} mm"),
