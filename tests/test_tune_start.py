@@ -110,3 +110,37 @@ def test_a_guess_of_another_arms_size_is_replaced_by_the_neutral_configuration_i
     (tmp_path / "four.urdf").write_text(text)  # every range symmetric: the neutral configuration as it is
     (kept,) = [c for c in fit_sizes(six, robot_model(six.robot, six.folder)) if c.key == "initial.q_guess"]
     assert kept.value == [0.0, 0.0, 0.0, 0.0] and "of the range inside" not in kept.reason
+
+
+def _upright(tmp_path) -> object:
+    """A 4-joint spatial arm (yaw, then three pitch joints) that stands straight up in its neutral
+    configuration, a singularity of the position task; a UR5's guess inherited from ur5_circle."""
+    links = ""
+    for name, mass, length in (("base", 0.5, 0.05), ("l1", 0.4, 0.1), ("l2", 0.6, 0.25), ("l3", 0.4, 0.2), ("l4", 0.2, 0.15)):
+        i = mass * length ** 2 / 12
+        links += (f'<link name="{name}"><inertial><origin xyz="0 0 {length / 2}"/><mass value="{mass}"/><inertia '
+                  f'ixx="{i:.6g}" ixy="0" ixz="0" iyy="{i:.6g}" iyz="0" izz="1e-4"/></inertial></link>')
+    joints = ""
+    for name, parent, child, z, axis in (("yaw", "base", "l1", 0.05, "0 0 1"), ("shoulder", "l1", "l2", 0.1, "0 1 0"),
+                                         ("elbow", "l2", "l3", 0.25, "0 1 0"), ("wrist", "l3", "l4", 0.2, "0 1 0")):
+        joints += (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/><origin '
+                   f'xyz="0 0 {z}"/><axis xyz="{axis}"/><limit lower="-2.5" upper="2.5" effort="20" velocity="3"/></joint>')
+    (tmp_path / "upright.urdf").write_text(f'<?xml version="1.0"?><robot name="upright">{links}<link name="tool"/>{joints}'
+                                           '<joint name="t" type="fixed"><parent link="l4"/><child link="tool"/><origin '
+                                           'xyz="0 0 0.15"/></joint></robot>')
+    (tmp_path / "upright.toml").write_text('extends = "ur5_circle"\nname = "upright"\n[robot]\nurdf = "upright.urdf"\n'
+                                           'tip_frame = "tool"\n[reference]\nradius = 0.05\nnormal = [0.0, 0.0, 1.0]\n'
+                                           'center = [-0.05, 0.0, 0.0]\n')
+    return load_scenario(tmp_path / "upright.toml")
+
+
+@pytest.mark.slow  # (inverse kinematics along the path from several guesses: about 4 s)
+def test_a_replaced_guess_from_which_the_reference_leaves_the_reach_gives_way_to_the_next(tmp_path):
+    scenario = _upright(tmp_path)
+    choice = next(c for c in prepare(scenario).choices if c.key == "initial.q_guess")
+    assert "has 6 entries, for another arm, and this one has 4 joints" in choice.reason
+    assert "the reference leaves the reach from the better ones" in choice.reason
+    assert np.all(np.abs(choice.value) > 0.1)  # bent: not the neutral configuration, straight up
+    kept = _arm(tmp_path, INSIDE_REACH, (0.1, 0.2)).replace(**{"initial.q_guess": [0.1, 0.2]})
+    first = next(c for c in prepare(kept).choices if c.key == "initial.q_guess")  # the neutral reaches the path
+    assert first.value == [0.0, 0.0, 0.0, 0.0] and "leaves the reach" not in first.reason

@@ -13,7 +13,7 @@ from ..controllers import Choice, TuningContext
 from ..engine.options import dividing_step, round_down
 from ..verdict import RK4_LIMIT
 from .actuators import drive_limits, held_motors, reference_needs
-from .inherited import fit_sizes, questions
+from .inherited import fit_sizes, questions, replacement_guesses
 from .path import electromechanical_mode, friction_mode, path_configurations, path_step, torque_along
 from .reach import start_inside
 from .sizing import sized_motors
@@ -92,14 +92,14 @@ def prepare(scenario, share: float = SHARE) -> Prepared:
     from ..scenario import build, robot_model
 
     model = robot_model(scenario.robot, scenario.folder)
-    choices = []
+    choices, original = [], scenario
     for rule in (start_inside, fit_sizes):  # (a guess of another arm's size: replaced by one inside the limits)
         found = rule(scenario, model)
         if found:
             scenario = scenario.replace(**{c.key: c.value for c in found})
         choices += found
-    setup = build(scenario)
-    path = path_configurations(setup)
+    setup, path = _reaching(scenario, model, choices, original)
+    scenario = setup.scenario
     rated = sized_motors(setup, path, share)
     if rated:  # (the motors before friction: the step they need is the one friction is held against)
         scenario = scenario.replace(**{c.key: c.value for c in rated})
@@ -111,6 +111,32 @@ def prepare(scenario, share: float = SHARE) -> Prepared:
     needs = reference_needs(setup, path, path_step(setup, path))
     return Prepared(scenario=scenario, choices=choices + found, notes=notes + needs.notes, need=needs.torque,
                     effort=needs.effort, outside=needs.outside)
+
+
+def _reaching(scenario, model, choices: list[Choice], original):
+    """The built scenario and its path; where tune replaced a guess of another arm's size and the
+    reference leaves the reach from it, the next replacement from which it does not
+    (:func:`~rled_redundant.tune.inherited.replacement_guesses` of the ``original`` scenario),
+    ``choices`` changed to it."""
+    from ..exceptions import RledError
+    from ..scenario import build
+
+    replaced = [i for i, c in enumerate(choices) if c.key == "initial.q_guess" and "for another arm" in c.reason]
+    others = replacement_guesses(original, model)[1:] if replaced else []
+    try:
+        setup = build(scenario)
+        return setup, path_configurations(setup)
+    except RledError as first:
+        for c in others:
+            try:
+                setup = build(scenario.replace(**{c.key: c.value}))
+                path = path_configurations(setup)
+            except RledError:
+                continue
+            choices[replaced[0]] = Choice(c.key, c.value, c.reason + " — the reference leaves the reach from the "
+                                          f"better ones ({str(first).split(':')[1].strip()})")
+            return setup, path
+        raise
 
 
 def tune(scenario, *, share: float = SHARE, dt: float | None = None, force: bool = False,

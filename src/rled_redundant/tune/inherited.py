@@ -5,8 +5,9 @@ tune says, and changes, those that do not fit this one:
 
 - **per-joint values of another arm**: a ``[controller]`` vector with another number of
   entries than the arm has joints becomes one number for all (its median; the tuning rules
-  size it next), an ``initial.q_guess`` of another size the neutral configuration (a joint whose neutral lies on
-  or beyond a limit moved a quarter of its range inside, where a start guess outside them goes);
+  size it next), an ``initial.q_guess`` of another size a guess of this arm's (:func:`replacement_guess`: the
+  neutral configuration held inside the limits, or the middle of the ranges, bent or not, whichever
+  is farthest from a singularity);
 - **friction**: its damping through the arm's inertia, λ_f = λ_max(M⁻¹) ∂F/∂q̇ along the path
   (time constant 1/λ_f), is a mode of the plant itself; where it is faster than what the
   scenario's step resolves and more than :data:`FRICTION_EXCESS` times faster than on the arm
@@ -36,7 +37,7 @@ from ..verdict import RK4_LIMIT
 from .path import electromechanical_mode, friction_mode, path_step
 from .reach import INSIDE, limits
 
-__all__ = ["fit_sizes", "questions", "own_keys", "FRICTION_SHARE", "FRICTION_EXCESS", "DISTURBANCE_MAX", "DISTURBANCE_SHARE"]
+__all__ = ["fit_sizes", "replacement_guesses", "questions", "own_keys", "FRICTION_SHARE", "FRICTION_EXCESS", "DISTURBANCE_MAX", "DISTURBANCE_SHARE"]
 
 #: The share of what the scenario's step resolves that friction's mode is scaled to.
 FRICTION_SHARE = 0.5
@@ -64,20 +65,46 @@ def fit_sizes(scenario, model) -> list[Choice]:
                                   f"this one has {model.n} joints: one number for all, their median"))
     guess = scenario.initial.q_guess
     if guess is not None and np.size(guess) != model.n:
-        lo, hi, bounded = limits(model)
-        neutral = np.asarray(model.neutral(), dtype=float)
-        inside = np.where(bounded, np.clip(neutral, lo + INSIDE * (hi - lo), hi - INSIDE * (hi - lo)), neutral)
-        moved = [model.joint_names[i] for i in np.flatnonzero(np.abs(inside - neutral) > 1e-12)]
-        out.append(Choice("initial.q_guess", [float(f"{x:.6g}") for x in inside],
-                          f"the inherited initial.q_guess has {np.size(guess)} entries, for another arm, and this one "
-                          f"has {model.n} joints: the neutral configuration" + (
-                              f", {', '.join(moved)} {INSIDE:.0%} of the range inside the limit it lies on or beyond"
-                              if moved else "")))
+        out.append(replacement_guesses(scenario, model)[0])
     out += _disturbance(scenario, model, "torque_disturbance", np.asarray(model.effort_limits, dtype=float), "N·m",
                         "its URDF effort limit")
     supply = scenario.motors.voltage_limit
     supply = np.full(model.n, np.inf) if supply is None else np.resize(np.asarray(supply, dtype=float), model.n)
     return out + _disturbance(scenario, model, "voltage_disturbance", supply, "V", "the supply")
+
+
+def replacement_guesses(scenario, model) -> list[Choice]:
+    """Start guesses for an arm whose inherited one is of another size, best first: the neutral
+    configuration (each joint on or beyond a limit moved :data:`~rled_redundant.tune.reach.INSIDE`
+    of its range inside), the middle of the ranges and the middle bent by ±1/8 of each range
+    (alternately, an elbow's way), in this order after the first those farther from a singularity
+    (√det(J Jᵀ) of the task's Jacobian larger: the neutral configuration of many arms is stretched
+    out, at the edge of the reach); each as the choice it makes (:func:`~rled_redundant.tune.choose.prepare` takes the
+    first from which the reference stays within the reach)."""
+    lo, hi, bounded = limits(model)
+    span = np.where(bounded, hi - lo, np.pi)
+    middle = np.where(bounded, 0.5 * (lo + hi), 0.0)
+    neutral = np.asarray(model.neutral(), dtype=float)
+    inside = np.where(bounded, np.clip(neutral, lo + INSIDE * span, hi - INSIDE * span), neutral)
+    moved = [model.joint_names[i] for i in np.flatnonzero(np.abs(inside - neutral) > 1e-12)]
+    bend = 0.125 * span * np.where(np.arange(model.n) % 2, -1.0, 1.0)
+    candidates = [(inside, "the neutral configuration" + (
+                       f", {', '.join(moved)} {INSIDE:.0%} of the range inside the limit it lies on or beyond"
+                       if moved else "")),
+                  (middle, "the middle of each joint's range"),
+                  (middle + bend, "the middle of each joint's range, bent by ±1/8 of it alternately"),
+                  (middle - bend, "the middle of each joint's range, bent by ∓1/8 of it alternately")]
+
+    def distance(q: np.ndarray) -> float:
+        J = model.jacobian(q)
+        return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+    scores = [distance(q) for q, _ in candidates]
+    given = np.size(scenario.initial.q_guess)
+    return [Choice("initial.q_guess", [float(f"{x:.6g}") for x in q],
+                   f"the inherited initial.q_guess has {given} entries, for another arm, and this one has {model.n} "
+                   f"joints: {what} (√det(J Jᵀ) = {score:.3g} there)")
+            for score, (q, what) in [(scores[0], candidates[0]),
+                                     *sorted(zip(scores[1:], candidates[1:]), key=lambda c: -c[0])]]
 
 
 def questions(setup, path: np.ndarray, share: float) -> tuple[list[Choice], list[str]]:
