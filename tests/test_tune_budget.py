@@ -75,3 +75,29 @@ def test_two_tunes_into_one_file_never_replace_each_other(tmp_path, held_by_anot
         tune_command(_args("paper", "--out", str(out), "--no-check"))
     assert not out.exists()
     assert tune_command(_args("paper", "--out", str(tmp_path / "other.toml"), "--no-check")) == 0
+
+
+@pytest.mark.slow  # (prepare and tune of the paper's arm three times: a few seconds)
+def test_a_probe_whose_steps_are_too_long_shortens_the_step_before_any_check(monkeypatch):
+    from rled_redundant.tune import check
+
+    slow = {"code": "accuracy", "severity": "warning", "figures": {"dt_suggested": 3e-4},
+            "message": "integration: a step's local error reaches 1.7e-03 of the peak of v at dt = 0.001 s; about …"}
+    seen = []
+
+    def probe(scenario, engine, reasons):
+        seen.append(scenario.simulation.dt)
+        return StepCost(step=1.0, build=0.0, path="interpreted", dt=scenario.simulation.dt,
+                        probe={"level": "valid", "reasons": reasons(scenario.simulation.dt)})
+    paper = load_scenario("paper").replace(**{"verdict.tracking_tolerance": 1.0})  # (the step the prediction keeps)
+    monkeypatch.setattr(check, "measure", lambda s, e: probe(s, e, lambda dt: [slow] if dt > 5e-4 else []))
+    lines = []
+    checked = tune_and_check(paper, horizon=2.0, halvings=2, engine="interpreted", log=lines.append, budget=1e-3,
+                             target=1.0)
+    assert seen == [1e-3, 2e-4]  # the suggested 0.3 ms rounded down, measured again: clean there
+    assert any(line.startswith("simulation.dt = 0.0002: the step's cost probe") for line in lines)
+    assert checked.tuning.scenario.simulation.dt == pytest.approx(2e-4)
+    seen.clear()
+    monkeypatch.setattr(check, "measure", lambda s, e: probe(s, e, lambda dt: []))
+    assert tune_and_check(paper, horizon=2.0, halvings=2, engine="interpreted", budget=1e-3,
+                          target=1.0).tuning.scenario.simulation.dt == paper.simulation.dt and seen == [1e-3]

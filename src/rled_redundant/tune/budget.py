@@ -42,6 +42,7 @@ class StepCost(NamedTuple):
     build: float      # [s] building the run (start, desired motion, composition), once a check
     path: str         # the engine path that ran ("compiled" or "interpreted")
     dt: float         # [s] the step it was measured at
+    probe: dict | None = None  # the verdict of the longer probe run (its accuracy: a step too long shows there)
 
     def check(self, horizon: float, dt: float) -> float:
         """[s] a check's estimate: a horizon run and the step check at ``dt``."""
@@ -93,7 +94,8 @@ def measure(scenario, engine: str) -> StepCost:
     :data:`PROBE_STEPS` steps and :data:`PROBE_LONGER` times as many, after a first short one that
     pays what a process pays once (the compiled form's loading, the first calls); wall time, the
     machine's load as it is. A step's cost is the difference of the two over the steps between
-    them, the build's what the short run took besides its steps."""
+    them, the build's what the short run took besides its steps; the longer run's verdict kept
+    (``probe``)."""
     from ..scenario import run
 
     dt = scenario.simulation.dt
@@ -106,7 +108,7 @@ def measure(scenario, engine: str) -> StepCost:
     _, (short, n_short), (long, n_long) = walls
     step = max((long - short) / max(n_long - n_short, 1), 1e-9)
     return StepCost(step=step, build=max(0.0, short - n_short * step), path=str(results.config.get("engine", engine)),
-                    dt=dt)
+                    dt=dt, probe=results.verdict)
 
 
 def compiled_form(scenario) -> str:

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..engine.options import whole_steps
-from .budget import DEFAULT_BUDGET, SAFETY, SHORTEST, Clock, StepCost, compiled_form, measure
+from .budget import (DEFAULT_BUDGET, PROBE_LONGER, PROBE_STEPS, SAFETY, SHORTEST, Clock, StepCost, compiled_form,
+                     measure)
 from .choose import Prepared, Tuning, prepare, round_down, toml, tune
 from .actuators import GAIN_CUT, gains_cut
 from .rules import answers
@@ -94,7 +95,7 @@ def tune_and_check(scenario, *, target: float = 5e-3, horizon: float | None = No
             say(f"the compiled form of this configuration is {state} (in the background, rled-redundant compile "
                 "--status): the checks run interpreted until it is ready")
         run.states.add(state)
-    run.cost = measure(tuning.scenario, engine)
+    tuning, run.cost = _probed(scenario, prepared, tuning, engine, halvings, say)
     say(_plan(run.cost, tuning.scenario.simulation.dt, horizon, halvings, budget))
     for level in range(halvings + 1):
         if level:
@@ -208,6 +209,26 @@ class _Checks:
             self.say(f"the compiled form of this configuration is {state} (in the background, "
                      "rled-redundant compile --status): the checks run interpreted until it is ready")
         self.states.add(state)
+
+
+def _probed(scenario, prepared: Prepared, tuning: Tuning, engine: str, halvings: int, say) -> tuple[Tuning, StepCost]:
+    """The step's cost measured (:func:`~rled_redundant.tune.budget.measure`), and where its probe
+    already finds the step too long for the loops' accuracy (their fastest transients are in the
+    first steps), a shorter step (the probe's own estimate, half at most) measured again, at most
+    ``halvings`` times, before any check."""
+    cost = measure(tuning.scenario, engine)
+    for _ in range(halvings):
+        slow = [r for r in cost.probe["reasons"] if r["code"] == "accuracy"] if cost.probe else []
+        if not slow:
+            break
+        dt = tuning.scenario.simulation.dt
+        shorter = round_down(min(dt / 2, slow[0]["figures"]["dt_suggested"]))
+        why = (f"the step's cost probe (a {PROBE_LONGER * PROBE_STEPS}-step run) found "
+               f"{slow[0]['message'].split(';')[0].removeprefix('integration: ')}, before any check")
+        say(f"simulation.dt = {shorter:g}: {why}")
+        tuning = tune(scenario, dt=shorter, prepared=prepared, why=why)
+        cost = measure(tuning.scenario, engine)
+    return tuning, cost
 
 
 def _retune(scenario, prepared: Prepared):
