@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 from support import central_difference
 
-from rled_redundant.rotations import exp_so3, left_jacobian_inverse, log_so3, rpy_matrix
+from rled_redundant.rotations import cross, exp_so3, left_jacobian_inverse, log_so3, rpy_matrix
 
 
 @pytest.mark.parametrize("angle", [0.0, 1e-7, 1e-3, 0.4, 2.0, math.pi - 1e-5, math.pi])
@@ -45,3 +45,27 @@ def test_left_jacobian_inverse_maps_angular_velocity_to_the_rotation_vector_rate
 def test_rpy_matrix_is_the_urdf_convention():
     roll, pitch, yaw = 0.3, -0.7, 1.9
     np.testing.assert_allclose(rpy_matrix(roll, pitch, yaw), pin.rpy.rpyToMatrix(roll, pitch, yaw), atol=1e-14)
+
+
+@pytest.mark.parametrize("shapes", [((3,), (3,)), ((6, 3), (6, 3)), ((1, 6, 3), (6, 1, 3)), ((6, 6, 3), (6, 1, 3)),
+                                    ((2, 1, 3), (3,))])
+def test_cross_is_numpys_cross_with_its_broadcasting(shapes):
+    rng = np.random.default_rng(7)
+    a, b = rng.normal(size=shapes[0]), rng.normal(size=shapes[1])
+    got = cross(a, b)
+    assert got.shape == np.cross(a, b).shape
+    np.testing.assert_allclose(got, np.cross(a, b), rtol=0, atol=1e-15)
+    # the defining properties, independently of NumPy's: orthogonal to both, |a × b|² = |a|²|b|² − (a·b)²
+    np.testing.assert_allclose(np.sum(got * a, axis=-1), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.sum(got * b, axis=-1), 0.0, atol=1e-12)
+    lhs = np.sum(got * got, axis=-1)
+    rhs = np.sum(a * a, axis=-1) * np.sum(b * b, axis=-1) - np.sum(a * b, axis=-1) ** 2
+    np.testing.assert_allclose(lhs, rhs, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_cross_compiles_with_numba_to_the_same_numbers():
+    numba = pytest.importorskip("numba")
+    rng = np.random.default_rng(8)
+    a, b = rng.normal(size=(1, 6, 3)), rng.normal(size=(6, 1, 3))
+    np.testing.assert_allclose(numba.njit(cross)(a, b), np.cross(a, b), rtol=0, atol=1e-15)

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Callable, NamedTuple
 import numpy as np
 
 from .exceptions import ParameterError, SingularConfigurationError
+from .rotations import cross
 from .schema import Part, Parameters, param, resolve
 
 if TYPE_CHECKING:  # (the model imports this module's Chain)
@@ -110,22 +111,22 @@ def jacobian_derivatives(Jw: np.ndarray, p: np.ndarray, v: np.ndarray, chain: Ch
     moves = chain.ancestor.T[:, :, None]
     r_k = chain.revolute[None, :, None]
     a = rev * Jw[3:6].T + (1.0 - rev) * Jw[0:3].T      # each joint's axis (revolute) or direction (prismatic)
-    o = rev * np.cross(a, Jw[0:3].T)                    # a point of each revolute axis
+    o = rev * cross(a, Jw[0:3].T)                    # a point of each revolute axis
     a_k, a_j, o_k, o_j = a[None, :, :], a[:, None, :], o[None, :, :], o[:, None, :]
-    Da = moves * r_k * np.cross(a_k, a_j)                             # ∂a_j/∂q_k
-    Do = moves * (r_k * np.cross(a_k, o_j - o_k) + (1.0 - r_k) * a_k)  # ∂o_j/∂q_k
-    Dp = support * (rev * np.cross(a, p - o) + (1.0 - rev) * a)        # ∂p/∂q_k, row k: the columns of J_v
+    Da = moves * r_k * cross(a_k, a_j)                             # ∂a_j/∂q_k
+    Do = moves * (r_k * cross(a_k, o_j - o_k) + (1.0 - r_k) * a_k)  # ∂o_j/∂q_k
+    Dp = support * (rev * cross(a, p - o) + (1.0 - rev) * a)        # ∂p/∂q_k, row k: the columns of J_v
     along = v[None, :, None]
     a_dot, o_dot, p_dot = np.sum(Da * along, axis=1), np.sum(Do * along, axis=1), v @ Dp
     ad_k, ad_j, od_k, od_j = a_dot[None, :, :], a_dot[:, None, :], o_dot[None, :, :], o_dot[:, None, :]
-    dDa = moves * r_k * (np.cross(ad_k, a_j) + np.cross(a_k, ad_j))
-    dDo = moves * (r_k * (np.cross(ad_k, o_j - o_k) + np.cross(a_k, od_j - od_k)) + (1.0 - r_k) * ad_k)
-    dDp = support * (rev * (np.cross(a_dot, p - o) + np.cross(a, p_dot - o_dot)) + (1.0 - rev) * a_dot)
+    dDa = moves * r_k * (cross(ad_k, a_j) + cross(a_k, ad_j))
+    dDo = moves * (r_k * (cross(ad_k, o_j - o_k) + cross(a_k, od_j - od_k)) + (1.0 - r_k) * ad_k)
+    dDp = support * (rev * (cross(a_dot, p - o) + cross(a, p_dot - o_dot)) + (1.0 - rev) * a_dot)
     r_j, rd_j = (p - o)[:, None, :], (p_dot - o_dot)[:, None, :]
     rev_j, support_j = rev[:, :, None], support[:, :, None]
-    HV = rev_j * (np.cross(Da, r_j) + np.cross(a_j, Dp[None, :, :] - Do)) + (1.0 - rev_j) * Da
-    dHV = rev_j * (np.cross(dDa, r_j) + np.cross(Da, rd_j) + np.cross(ad_j, Dp[None, :, :] - Do)
-                   + np.cross(a_j, dDp[None, :, :] - dDo)) + (1.0 - rev_j) * dDa
+    HV = rev_j * (cross(Da, r_j) + cross(a_j, Dp[None, :, :] - Do)) + (1.0 - rev_j) * Da
+    dHV = rev_j * (cross(dDa, r_j) + cross(Da, rd_j) + cross(ad_j, Dp[None, :, :] - Do)
+                   + cross(a_j, dDp[None, :, :] - dDo)) + (1.0 - rev_j) * dDa
     # [j, k, x] -> [k, x, j]: H[k] is ∂J/∂q_k, its column j that of joint j
     H = np.concatenate((support_j * HV, support_j * rev_j * Da), axis=2).transpose((1, 2, 0))
     H_dot = np.concatenate((support_j * dHV, support_j * rev_j * dDa), axis=2).transpose((1, 2, 0))
@@ -151,12 +152,11 @@ def manipulability_gradient(q: np.ndarray, v: np.ndarray, known: KnownTerms, p: 
     A_dot = J_dot @ J.T
     P_dot = np.linalg.solve(A, J_dot - (A_dot + A_dot.T) @ P)
     det_dot = 2.0 * det * np.sum(P * J_dot)
-    g, g_dot = np.empty(q.size), np.empty(q.size)
-    for k in range(q.size):
-        PH = np.sum(P * H[k])
-        g[k] = 2.0 * p.gain * det * PH
-        g_dot[k] = 2.0 * p.gain * (det_dot * PH + det * (np.sum(P_dot * H[k]) + np.sum(P * H_dot[k])))
-    return Subtask(g=g, g_dot=g_dot)
+    n = q.size
+    # ⟨P, H_k⟩, ⟨Ṗ, H_k⟩, ⟨P, Ḣ_k⟩ for every k at once (H[k] broadcast against P)
+    PH = (H * P).reshape(n, -1).sum(axis=1)
+    dPH = (H * P_dot).reshape(n, -1).sum(axis=1) + (H_dot * P).reshape(n, -1).sum(axis=1)
+    return Subtask(g=2.0 * p.gain * det * PH, g_dot=2.0 * p.gain * (det_dot * PH + det * dPH))
 
 
 def joint_limit_subtask(q: np.ndarray, v: np.ndarray, known: KnownTerms, p: JointLimitsValues) -> Subtask:
