@@ -292,7 +292,7 @@ def _pack(fn: str, layout: Layout) -> str:
         if shape == ():
             lines.append(f"    out[at[{4 * i}]] = x.{name}")
         else:
-            lines.append(f"    out[at[{4 * i}]:at[{4 * i + 1}]] = x.{name}{'.ravel()' if len(shape) == 2 else ''}")
+            lines.append(f"    put(out, at[{4 * i}], at[{4 * i + 1}], x.{name}{'.ravel()' if len(shape) == 2 else ''})")
     return f"def {fn}(out, at, x):\n" + ("\n".join(lines) or "    pass")
 
 
@@ -303,7 +303,7 @@ def _write(fn: str, args: tuple[str, ...], layouts: dict[str, Layout], roles: li
             if role in names:
                 arg, k = names[role], base
                 value = f"{arg}.{name}" + (".ravel()" if len(shape) == 2 else "")
-                lines.append(f"    row[at[{k}]] = {value}" if shape == () else f"    row[at[{k}]:at[{k + 1}]] = {value}")
+                lines.append(f"    row[at[{k}]] = {value}" if shape == () else f"    put(row, at[{k}], at[{k + 1}], {value})")
             base += 4
     return f"def {fn}(row, at, {', '.join(args)}):\n" + ("\n".join(lines) or "    pass")
 

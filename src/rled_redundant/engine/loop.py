@@ -196,6 +196,14 @@ def summarise(s, row, logs, acc, row_abs, step, dt):
     last[:] = row_abs
 
 
+def put(out, start, stop, x):
+    """``out[start:stop] = x``: how the glue writes an array part (a matrix raveled by the glue)
+    into a flat array; a part of the wrong size raises, as the slice assignment does. One function
+    for every part, so that numba compiles one slice assignment (and its shape check) per array
+    type, not one per part: about 0.2 s of CPU each, 0.05 s through here."""
+    out[start:stop] = x
+
+
 def stage_at(s, k, h, out):
     """``out = s + h k``: the state of an RK4 stage."""
     np.multiply(k, h, out)
