@@ -322,3 +322,24 @@ def test_a_user_laws_frequencies_are_checked_and_a_bad_declaration_is_refused_by
         wrong = dataclasses.replace(kind, frequencies=lambda p, bad=bad: bad)
         with pytest.raises(ControllerKindError, match=r"'proposed': its frequencies hook returned .*schema.Frequency"):
             wrong.declared_frequencies(None)
+
+
+def test_a_cli_run_finds_the_reasons_before_the_run_once(monkeypatch, tmp_path, capsys):
+    """`run` says the before-run reasons (fit, resolution, reach) and its verdict holds them: found
+    once per setup (the reach samples the reference through inverse kinematics)."""
+    from rled_redundant import verdict
+    from rled_redundant.cli import main
+
+    calls = []
+    real = verdict.reach
+    monkeypatch.setattr(verdict, "reach", lambda setup: calls.append(setup) or real(setup))
+    assert main(["run", "paper", "--horizon", "0.05", "--out", str(tmp_path), "--engine", "interpreted"]) == 0
+    assert len(calls) == 1
+    saved = Results.load(tmp_path / "paper-g1-proposed.npz")
+    assert saved.verdict["level"] in (VALID, WARNINGS)
+    # another setup (or other thresholds) is found anew
+    setup = build(paper_scenario("g1"))
+    first = verdict.before_run(setup)
+    assert verdict.before_run(setup) == first and len(calls) == 2
+    verdict.before_run(setup, VerdictSpec(frequency_error_warning=1e-6))
+    assert len(calls) == 3

@@ -56,7 +56,7 @@ from .schema import POSITIVE, Frequency, Parameters, param
 if TYPE_CHECKING:  # (the verdict reads results; results print their verdict)
     from .results import Results
 
-__all__ = ["Reason", "Verdict", "VerdictSpec", "judge", "judge_setup", "fit", "step_check", "tracking", "resolution", "reach",
+__all__ = ["Reason", "Verdict", "VerdictSpec", "judge", "judge_setup", "before_run", "fit", "step_check", "tracking", "resolution", "reach",
            "declared_frequencies", "rk4_sinusoid_error", "resolved_omega_dt",
            "VALID", "WARNINGS", "INVALID", "DIVERGED", "RK4_LIMIT", "SOUNDNESS", "CONTROL", "SOUND", "TRACKS"]
 
@@ -272,8 +272,7 @@ def judge_setup(setup, results: Results, step: dict | None = None) -> Verdict:
     scenario = setup.scenario
     kind = scenario.controller.controller_kind()
     spec = scenario.verdict
-    before = (fit(setup, spec) + resolution(setup, spec) + reach(setup)
-              + hooks_note(kind, scenario.initial.kind.value == "on_path"))
+    before = before_run(setup, spec) + hooks_note(kind, scenario.initial.kind.value == "on_path")
     period = results.config.get("reference_period")
     extent = reference_extent(setup.system.reference, max(scenario.simulation.horizon, period or 0.0))
     return judge(results, setup.true_model, spec, step, kind=kind, gains=scenario.controller.gains, before=before,
@@ -493,6 +492,22 @@ def step_check(run_window, results: Results, window: float = 1.0) -> dict:
             worst, signal = change, name
     suggested = dt * (0.01 / worst) ** 0.25 if worst > 0 and math.isfinite(worst) else dt / 4
     return {"window": window, "change": worst, "signal": signal, "dt": dt, "dt_suggested": min(suggested, dt)}
+
+
+_before: list[tuple[object, VerdictSpec, list]] = []  # the last few setups' reasons before the run
+
+
+def before_run(setup, spec: VerdictSpec = VerdictSpec()) -> list[Reason]:
+    """What is known of a built scenario before it runs: :func:`fit`, :func:`resolution` and
+    :func:`reach`, found once per setup and thresholds (``run`` says them before its run and its
+    verdict holds them after it: the reach alone samples the reference through inverse
+    kinematics, 20–50 ms)."""
+    for held, held_spec, reasons in _before:
+        if held is setup and held_spec == spec:
+            return list(reasons)
+    reasons = fit(setup, spec) + resolution(setup, spec) + reach(setup)
+    _before[:] = [*_before[-3:], (setup, spec, reasons)]
+    return list(reasons)
 
 
 def fit(setup, spec: VerdictSpec = VerdictSpec()) -> list[Reason]:

@@ -110,12 +110,12 @@ def _say_before(args: argparse.Namespace, setup) -> frozenset:
     with no compiled form ready — that it runs interpreted and compiles for the next runs. The
     verdict's codes said (its summary then refers to them, not repeats them)."""
     from .. import accel
-    from ..verdict import fit, reach, resolution
+    from ..verdict import before_run
 
     scenario = setup.scenario
     said = frozenset()
     if not args.quiet:  # gains, step and frequencies that do not fit: said before the run, not only after it
-        for reason in fit(setup, scenario.verdict) + resolution(setup, scenario.verdict) + reach(setup):
+        for reason in before_run(setup, scenario.verdict):
             print(f"rled-redundant: {reason.severity}: {reason.message}", file=sys.stderr)
             said = said | {reason.code}
     if args.engine != "auto":
