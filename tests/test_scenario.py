@@ -514,3 +514,20 @@ def test_a_missing_tip_frame_in_a_file_falls_back_to_the_default_and_lists_the_f
     path = _mutated(tmp_path, "panda_circle", 'tip_frame = "panda_hand"\n', "")
     with pytest.raises(FrameNotFoundError, match="Tip frame 'tool' is not in panda.*panda_hand"):
         build(load_scenario(path))
+
+
+def test_a_law_that_fails_only_at_a_later_start_is_said_by_name(tmp_path):
+    """The start's evaluations at t = 0 share one composition (checked once, at rest); a law that
+    raises at a later one — here a subtask that refuses a moving arm, met when the start moves
+    with the path — is still said by its name and file, as the composition's check says it."""
+    from rled_redundant.exceptions import LawError
+
+    (tmp_path / "picky_laws.py").write_text(
+        "import numpy as np\n\n\ndef picky(q, v, known, p):\n    if np.any(v != 0.0):\n"
+        "        raise ValueError('a moving arm')\n    return -p.gain * (q - p.target), -p.gain * v\n")
+    path = tmp_path / "picky.toml"
+    path.write_text('extends = "paper"\n[subtask]\nkind = "picky_laws.py:picky"\ngain = 2.0\n'
+                    'target = [0.3, 0.9, 0.9]\n')
+    with pytest.raises(LawError, match="picky") as caught:
+        build(load_scenario(path))
+    assert "a moving arm" in str(caught.value)

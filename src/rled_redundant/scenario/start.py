@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..engine.checks import check_system
 from ..engine.compose import System, compose, interpreted
 from ..engine.simulate import SimulationOptions
 from ..exceptions import ParameterError, ScenarioError
@@ -111,7 +112,11 @@ def first_signals(system: System, composed: list | None = None) -> dict:
     s = comp.initial_state()
     rate, row = np.zeros(comp.size), np.zeros(comp.row_size)
     params = comp.params(system.known, system.plant.values.robot, SimulationOptions())
-    module.closed_loop(0.0, s, rate, row, True, params)
+    try:
+        module.closed_loop(0.0, s, rate, row, True, params)
+    except Exception:
+        check_system(system)  # a law that fails at this start (composed once: not checked here yet), said by name
+        raise
     out = {}
     for lay in comp.signal_layouts.values():
         out.update({k: v[0] for k, v in lay.columns(row[None, :]).items()})
