@@ -101,3 +101,20 @@ def test_a_probe_whose_steps_are_too_long_shortens_the_step_before_any_check(mon
     monkeypatch.setattr(check, "measure", lambda s, e: probe(s, e, lambda dt: []))
     assert tune_and_check(paper, horizon=2.0, halvings=2, engine="interpreted", budget=1e-3,
                           target=1.0).tuning.scenario.simulation.dt == paper.simulation.dt and seen == [1e-3]
+
+
+@pytest.mark.slow  # (tune of the paper's arm and two short runs with their step checks)
+def test_the_step_check_runs_only_where_what_is_left_of_the_budget_holds_it():
+    from rled_redundant.tune import tune
+    from rled_redundant.tune.check import _check
+
+    tuning = tune(load_scenario("paper"))
+    lines = []
+    # a step that costs 10 s: the step check's windows (3 × 0.05 s of steps) would take ~2000 s of the 100 left
+    dear = StepCost(step=10.0, build=0.0, path="interpreted", dt=tuning.scenario.simulation.dt)
+    checked, _, stepped = _check(tuning, 0.05, "interpreted", lines.append, Clock(seconds=100.0), dear)
+    assert not stepped and checked.results.completed
+    assert any("the step check not run: it would take about" in line for line in lines)
+    cheap = dear._replace(step=1e-9)
+    _, _, stepped = _check(tuning, 0.05, "interpreted", lines.append, Clock(seconds=100.0), cheap)
+    assert stepped
