@@ -139,7 +139,7 @@ def test_a_replaced_guess_from_which_the_reference_leaves_the_reach_gives_way_to
     scenario = _upright(tmp_path)
     choice = next(c for c in prepare(scenario).choices if c.key == "initial.q_guess")
     assert "has 6 entries, for another arm, and this one has 4 joints" in choice.reason
-    assert "the reference leaves the reach from the better ones" in choice.reason
+    assert "tried after the neutral configuration" in choice.reason and "det(J Jᵀ) = 0" in choice.reason
     assert np.all(np.abs(choice.value) > 0.1)  # bent: not the neutral configuration, straight up
     kept = _arm(tmp_path, INSIDE_REACH, (0.1, 0.2)).replace(**{"initial.q_guess": [0.1, 0.2]})
     first = next(c for c in prepare(kept).choices if c.key == "initial.q_guess")  # the neutral reaches the path

@@ -133,8 +133,9 @@ def _reaching(scenario, model, choices: list[Choice], original):
                 path = path_configurations(setup)
             except RledError:
                 continue
-            choices[replaced[0]] = Choice(c.key, c.value, c.reason + " — the reference leaves the reach from the "
-                                          f"better ones ({str(first).split(':')[1].strip()})")
+            why = str(first).removeprefix("tune: ").split("; ")[0]
+            choices[replaced[0]] = Choice(c.key, c.value, c.reason + " — tried after the neutral configuration held "
+                                          f"inside the limits (and those before it), from which: {why}")
             return setup, path
         raise
 
