@@ -16,6 +16,7 @@ from .actuators import drive_limits, held_motors, reference_needs
 from .inherited import fit_sizes, questions, replacement_guesses
 from .path import electromechanical_mode, friction_mode, path_configurations, path_step, torque_along
 from .reach import start_inside
+from .rules import before_any_check
 from .sizing import sized_motors
 
 __all__ = ["Choice", "Tuning", "Prepared", "prepare", "tune", "SHARE", "MODEL_MARGIN", "ROBUST_SHARE", "round_down",
@@ -109,6 +110,10 @@ def prepare(scenario, share: float = SHARE) -> Prepared:
     if found:
         scenario = scenario.replace(**{c.key: c.value for c in found})
     needs = reference_needs(setup, path, path_step(setup, path))
+    held = before_any_check(scenario, model, path, needs.outside)  # a joint the path takes past its limits
+    if held:
+        scenario = scenario.replace(**{c.key: c.value for c in held})
+        found += held
     return Prepared(scenario=scenario, choices=choices + found, notes=notes + needs.notes, need=needs.torque,
                     effort=needs.effort, outside=needs.outside)
 
