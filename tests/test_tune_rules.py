@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 import pytest
 
 from rled_redundant.scenario import load_scenario
@@ -132,3 +134,23 @@ def test_the_next_step_is_half_or_the_verdicts_own_estimate_when_that_is_shorter
     assert checks.next_step(1e-3) == 2e-4 and checks.suggested is None  # used once
     checks.suggested = 8e-4               # longer than half: half
     assert checks.next_step(1e-3) == 5e-4
+
+
+def test_a_path_that_takes_a_joint_past_its_limits_turns_the_joint_limit_subtask_on_before_any_check(tmp_path):
+    from rled_redundant.scenario import robot_model
+    from rled_redundant.tune.rules import before_any_check
+
+    write_planar_arm(PlanarArmSpec(lengths=(0.4, 0.35, 0.3, 0.25), masses=(2.0, 1.5, 1.0, 0.5), joint_limit=1.5,
+                                   name="four"), tmp_path / "four.urdf")
+    (tmp_path / "four.toml").write_text('extends = "paper"\nname = "four"\n[robot]\nurdf = "four.urdf"\n')
+    scenario = load_scenario(tmp_path / "four.toml")
+    model = robot_model(scenario.robot, scenario.folder)
+    inside = np.column_stack([np.linspace(0.2, 0.6, 20), np.linspace(0.5, 1.4, 20), np.full(20, 0.3), np.zeros(20)])
+    assert before_any_check(scenario, model, inside) == []
+    past = inside.copy()
+    past[:, 1] = np.linspace(1.0, 1.8, 20)  # joint2 to 1.8 rad against ±1.5, a span of 0.8 within its range
+    kind, gain = before_any_check(scenario, model, past)
+    assert (kind.key, kind.value) == ("subtask.kind", "joint_limits")
+    assert "takes joint2 to 1.8 rad against its URDF limits [-1.5, 1.5], before any check" in kind.reason
+    assert gain.value == pytest.approx(PULL * 4 * 3.0 ** 2, rel=1e-3)
+    assert before_any_check(scenario, model, past, outside={"joint2"}) == []  # round its own axis: said instead
