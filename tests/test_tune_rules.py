@@ -88,7 +88,12 @@ voltage_disturbance = { frequencies = [1.0], sine = [[0.0], [0.0], [0.0], [0.0]]
 
 
 @pytest.mark.slow
-def test_a_check_that_finds_a_joint_leaving_its_limits_is_answered_and_checked_again(tmp_path):
+def test_a_check_that_finds_a_joint_leaving_its_limits_is_answered_and_checked_again(tmp_path, monkeypatch):
+    from rled_redundant.tune import choose
+
+    # the path tune follows takes joint4 past [0, 0.5] too, which turns the subtask on before any check
+    # (test_a_path_that_takes_a_joint_past…): here the check's own rule, without that
+    monkeypatch.setattr(choose, "before_any_check", lambda *args: [])
     lines = []
     checked = tune_and_check(_narrow(tmp_path), horizon=1.5, halvings=0, engine="interpreted", log=lines.append)
     said = next(i for i, line in enumerate(lines) if line.startswith('subtask.kind = "joint_limits": the check found'))
@@ -114,8 +119,11 @@ def test_answers_the_budget_leaves_no_check_for_are_written_and_said(tmp_path, m
 
     def one_check(*args):  # the budget ends after the first check (what a slow step does, without the wait)
         calls.append(args)
-        return real(*args) if len(calls) == 1 else None
+        return real(*args) if len(calls) == 1 else (None, args[2])  # (not run; the step's cost as it was)
     monkeypatch.setattr(check, "_within_budget", one_check)
+    from rled_redundant.tune import choose
+
+    monkeypatch.setattr(choose, "before_any_check", lambda *args: [])  # (the check's own rule, as above)
     lines = []
     checked = tune_and_check(_narrow(tmp_path), horizon=1.5, halvings=0, engine="interpreted", log=lines.append)
     assert len(calls) == 2 and checked.verdict["level"] == "invalid"  # the one check that ran

@@ -277,7 +277,7 @@ def _within_budget(tuning: Tuning, horizon: float, cost: StepCost, clock: Clock,
         unchecked.append(f"dt = {dt:g} s: its check stopped at t = {clock.ran_out:.3g} s of {fits:.3g} s "
                          "(the budget ended)")
         say(unchecked[-1])
-        if clock.ran_out >= SHORTEST:
+        if clock.ran_out > 1.0:  # (its L²[e] after the first second is there)
             checked.verdict = as_far_as_it_ran(checked.verdict, clock.ran_out)
             say(f"dt = {dt:g} s: {checked.verdict['level']} as far as it ran")
         clock.ran_out = None
