@@ -275,6 +275,7 @@ def test_every_command_has_a_description_in_plain_text():
     assert "reproduce" in commands and "20–90 s" in commands["reproduce"].description
 
 
+@pytest.mark.slow  # (the default run under 5 minutes on 2 cores; CI runs it with -m slow)
 def test_run_shows_a_progress_bar_that_reaches_100_percent(tmp_path, capsys):
     assert main(["run", "--horizon", "0.6", "--out", str(tmp_path), *INTERPRETED]) == 0
     err = capsys.readouterr().err

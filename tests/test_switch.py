@@ -37,14 +37,14 @@ class _HandOver:
 
 
 def test_a_run_handed_to_another_loader_mid_run_goes_on_from_where_it_was(monkeypatch):
-    setup = build(paper_scenario("g1").replace(**{"simulation.horizon": 0.6}))
+    setup = build(paper_scenario("g1").replace(**{"simulation.horizon": 0.3}))
     whole = simulate(setup.system, setup.scenario.simulation, engine="interpreted")
     monkeypatch.setattr(simulate_module, "_Switch", lambda comp: _HandOver(comp, after=2))
     monkeypatch.setattr(simulate_module, "_runner", lambda comp, engine: (
         interpreted(comp), comp.system.known, comp.system.plant.values.robot, "interpreted"))
     switched = simulate(setup.system, setup.scenario.simulation, engine="auto")
     assert switched.completed and switched.config["engine"] == "compiled"
-    # the second look, between the second and the third chunk of 250 steps
+    # the second look, between the first and the second chunk of 250 steps
     assert switched.config["compiled_from"] == pytest.approx(0.25)
     for name in ("q", "I", "U", "e", "W_norm"):
         np.testing.assert_array_equal(switched[name], whole[name])

@@ -134,6 +134,7 @@ def test_the_tune_command_prints_each_choice_and_writes_a_file_that_extends_the_
         tune_command(_tune_args(str(planar5.source), "--no-check", "--out", str(tmp_path)))
 
 
+@pytest.mark.slow  # (the default run under 5 minutes on 2 cores; CI runs it with -m slow)
 def test_each_check_says_what_runs_before_it_and_what_its_l2_is_over():
     # a check run (and its step check) takes seconds to minutes: said before it starts; a run no longer than
     # the first second gives L²[e] over the run, not "after 1 s"

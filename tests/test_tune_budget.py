@@ -31,6 +31,7 @@ def test_a_check_is_estimated_as_its_steps_times_a_steps_cost():
     assert cost.horizon_within(1.0, 1e-3) == 0.0
 
 
+@pytest.mark.slow  # (the default run under 5 minutes on 2 cores; CI runs it with -m slow)
 def test_the_estimate_is_said_before_any_check_with_the_path_it_was_measured_on():
     lines = []
     checked = tune_and_check(load_scenario("paper"), horizon=0.1, halvings=1, engine="interpreted", log=lines.append,
@@ -44,6 +45,7 @@ def test_the_estimate_is_said_before_any_check_with_the_path_it_was_measured_on(
     assert checked.unchecked == []
 
 
+@pytest.mark.slow  # (the default run under 5 minutes on 2 cores; CI runs it with -m slow)
 def test_a_budget_that_ends_before_a_check_writes_the_best_file_saying_what_was_not_checked(tmp_path, capsys):
     out = tmp_path / "tuned.toml"
     assert tune_command(_args("paper", "--out", str(out), "--budget", "0.001", "--engine", "interpreted")) == 1

@@ -70,6 +70,7 @@ def test_the_step_check_measures_what_halving_dt_does():
     assert "step" not in codes(fine)
 
 
+@pytest.mark.slow  # (the default run under 5 minutes on 2 cores; CI runs it with -m slow)
 def test_the_drives_at_their_voltage_limit_make_a_run_invalid():
     s = load_scenario("panda_circle")
     tight = short(s, 0.3, **{"motors.voltage_limit": 0.5})
@@ -79,6 +80,7 @@ def test_the_drives_at_their_voltage_limit_make_a_run_invalid():
     assert "voltage_saturation" not in given and "commanded_voltage" not in given and "stopped" not in given
 
 
+@pytest.mark.slow  # (the default run under 5 minutes on 2 cores; CI runs it with -m slow)
 def test_the_current_limit_warns_when_the_drive_holds_the_current():
     s = load_scenario("panda_circle")
     held = short(s, 0.3, **{"motors.current_limit": 1.0})
@@ -94,6 +96,7 @@ def _planar(tmp_path, **spec):
     return load_scenario(tmp_path / "arm.toml")
 
 
+@pytest.mark.slow  # (the default run under 5 minutes on 2 cores; CI runs it with -m slow)
 def test_urdf_limits_of_effort_position_and_speed(tmp_path):
     res = short(_planar(tmp_path, effort_limit=1.0, joint_limit=1.05, velocity_limit=0.1), 0.3)
     c = codes(res)
