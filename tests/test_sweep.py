@@ -375,7 +375,7 @@ def test_a_killed_sweep_takes_its_pool_workers_with_it(tmp_path, start):
     # forkserver: what a parent with other threads uses; its workers are the forkserver's children
     force = "pool_module.threading.active_count = lambda: 2\n" if start == "forkserver" else ""
     proc = python(f"from rled_redundant import sweep as sweep_module\nfrom rled_redundant.runs import pool as pool_module\n{force}"
-                  f"sweep_module.sweep('paper', 2, {SEED}, horizon=5.0, out={str(tmp_path)!r}, workers=2, "
+                  f"sweep_module.sweep('paper', 2, {SEED}, horizon=60.0, out={str(tmp_path)!r}, workers=2, "
                   f"progress=None, engine={ENGINE!r})\n")
     workers: set[int] = set()
     try:
@@ -386,7 +386,9 @@ def test_a_killed_sweep_takes_its_pool_workers_with_it(tmp_path, start):
         workers = descendants(proc.pid)
         proc.kill()
         proc.wait(timeout=10)
-        left = wait_until(lambda: not alive(workers), 5.0) or alive(workers)
+        # a worker still starting (its imports) watches its parent only once it runs: allow it that; a
+        # worker that did not end with its parent would run its 60 s run to the end, and then wait for more
+        left = wait_until(lambda: not alive(workers), 20.0) or alive(workers)
         assert left is True, f"workers {sorted(alive(workers))} outlived their killed sweep"
     finally:
         proc.kill()
