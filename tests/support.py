@@ -18,7 +18,7 @@ import pytest
 
 from rled_redundant.exceptions import LawError
 from rled_redundant.scenario import build, load_scenario
-from rled_redundant.urdf import PAPER_3R, planar_arm_urdf
+from rled_redundant.urdf import PAPER_3R, PlanarArmSpec, planar_arm_urdf, write_planar_arm
 
 linux_only = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 
@@ -120,3 +120,13 @@ def refused(path: Path, error=LawError) -> str:
 def line_of(text: str, path: Path) -> int:
     """The number of the first line of ``path`` holding ``text``."""
     return next(i for i, line in enumerate(path.read_text().splitlines(), 1) if text in line)
+
+
+def planar_scenario(tmp_path: Path, spec: PlanarArmSpec, body: str):
+    """A scenario extending ``paper`` on the planar arm ``spec`` (its URDF written beside it), with
+    ``body`` (TOML tables) appended."""
+    write_planar_arm(spec, tmp_path / f"{spec.name}.urdf")
+    (tmp_path / f"{spec.name}.toml").write_text(f'extends = "paper"\nname = "{spec.name}"\n[robot]\n'
+                                                f'urdf = "{spec.name}.urdf"\n{body}')
+    return load_scenario(tmp_path / f"{spec.name}.toml")
+

@@ -13,6 +13,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -154,6 +155,14 @@ def test_the_queue_compiles_one_request_at_a_time_the_newest_first(tmp_path):
     assert queue.requests() == [] and queue.worker_pid() is None and queue.current() is None
 
 
+def _edited(real, name: str):
+    """``Path.read_bytes`` as if the file ``name`` had been edited (a comment appended)."""
+    def read_bytes(self):
+        data = real(self)
+        return data + b"\n# edited" if self.name == name else data
+    return read_bytes
+
+
 # ---- the compiled path itself (compiles)
 
 
@@ -256,12 +265,7 @@ def test_the_laws_cache_follows_the_laws_sources_not_the_commands(monkeypatch, t
     assert not names & {"cli.py", "scenario.py", "sweep.py", "compare.py", "simulate.py", "verdict.py"}
     before = accel._laws_cache(laws)
     real = Path.read_bytes
-
-    def edited(name):
-        def read_bytes(self):
-            data = real(self)
-            return data + b"\n# edited" if self.name == name else data
-        return read_bytes
+    edited = partial(_edited, real)
 
     for shell in ("parser.py", "batch.py", "schedule.py", "study.py", "wiring.py", "choice.py"):  # cli/, sweep/, …
         assert any(p.name == shell for p in Path(accel.__file__).parents[1].rglob("*.py")), shell
@@ -287,12 +291,7 @@ def test_the_key_follows_every_file_the_laws_compiled_code_depends_on(monkeypatc
     assert "schema.py" not in own  # (no law in it: the composition's own key does not read it)
     before = accel.key(comp)
     real = Path.read_bytes
-
-    def edited(name):
-        def read_bytes(self):
-            data = real(self)
-            return data + b"\n# edited" if self.name == name else data
-        return read_bytes
+    edited = partial(_edited, real)
 
     for name, moves in (("schema.py", True), ("small.py", True), ("parser.py", False), ("wiring.py", False)):
         monkeypatch.setattr(Path, "read_bytes", edited(name))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support import planar_scenario
 
 from rled_redundant.motors import MotorSpec
 from rled_redundant.scenario import build, load_scenario
@@ -15,7 +16,7 @@ from rled_redundant.tune import path_configurations, prepare, tune
 from rled_redundant.tune.choose import SHARE
 from rled_redundant.tune.path import electromechanical_modes
 from rled_redundant.tune.sizing import HEADROOM, MODE_SHARE, needed_torque
-from rled_redundant.urdf import PlanarArmSpec, write_planar_arm
+from rled_redundant.urdf import PlanarArmSpec
 from rled_redundant.verdict import RK4_LIMIT
 
 MOTORS = "[motors]\nsize_from_urdf = true\nvoltage_limit = 48.0\n"
@@ -25,10 +26,7 @@ QUIET = ("[plant]\ntorque_disturbance = { frequencies = [1.0], sine = [[0.0], [0
 
 
 def _arm(tmp_path, spec: PlanarArmSpec, body: str, motors: str = MOTORS):
-    write_planar_arm(spec, tmp_path / f"{spec.name}.urdf")
-    (tmp_path / f"{spec.name}.toml").write_text(f'extends = "paper"\nname = "{spec.name}"\n[robot]\n'
-                                                f'urdf = "{spec.name}.urdf"\n{motors}{QUIET}{body}')
-    return load_scenario(tmp_path / f"{spec.name}.toml")
+    return planar_scenario(tmp_path, spec, f"{motors}{QUIET}{body}")
 
 
 # 10 cm links of 50 g on motors sized for 40 N·m each: the wrist's mode is far beyond what 1 ms resolves
