@@ -111,9 +111,15 @@ def _runner(comp: Composition, engine: str):
 
         loaded = accel.load(comp, required=engine == "compiled")
         if loaded is not None:
-            module, handles = loaded
-            return module, handles(known), handles(robot), "compiled"
+            return *_compiled(comp, loaded), "compiled"
     return interpreted(comp), known, robot, "interpreted"
+
+
+def _compiled(comp: Composition, loaded) -> tuple:
+    """``(module, known, plant robot)`` of a loaded compiled form (``accel.load``'s module and the
+    C library's copies of the two robots)."""
+    module, handles = loaded
+    return module, handles(comp.system.known), handles(comp.system.plant.values.robot)
 
 
 class _Switch:
@@ -139,8 +145,7 @@ class _Switch:
         if loaded is None:  # damaged, said by load: the run goes on interpreted
             self.accel = None
             return None
-        module, handles = loaded
-        return module, handles(self.comp.system.known), handles(self.comp.system.plant.values.robot)
+        return _compiled(self.comp, loaded)
 
 
 def _divergence(comp: Composition, logs: Logs, options: SimulationOptions, cause: Callable[[], str]) -> str:
