@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..accel.samples import inverse_terms, mass_matrices
 from ..exceptions import ParameterError
 from ..plant import friction_damping
 from ..reference import exp_turning
@@ -82,23 +83,26 @@ def electromechanical_mode(model, motors, path) -> tuple[float, str]:
 
 def lightest(model, path: np.ndarray) -> np.ndarray:
     """[1/(kg·m²)] max over the path of each joint's (M⁻¹)_jj: how light the joint is that its motor drives."""
-    return np.max([np.diag(np.linalg.inv(model.mass_matrix(q))) for q in path], axis=0)
+    return np.max(np.diagonal(np.linalg.inv(mass_matrices(model, path)), axis1=1, axis2=2), axis=0)
 
 
 def electromechanical_modes(model, motors, path) -> tuple[np.ndarray, np.ndarray]:
     """[rad/s] each joint's ω_j = √(K_m k_v (M⁻¹)_jj / L) (:func:`electromechanical_mode`), and the
     (M⁻¹)_jj it took (:func:`lightest`)."""
     inverse = lightest(model, path)
-    return np.sqrt(motors.torque_constant * motors.back_emf_constant * inverse / motors.inductance), inverse
+    return mode_of(motors.torque_constant, motors.back_emf_constant, motors.inductance, inverse), inverse
+
+
+def mode_of(torque_constant, back_emf_constant, inductance, inverse) -> np.ndarray:
+    """[rad/s] ω_j = √(K_m k_v (M⁻¹)_jj / L) of motors with these constants on joints this light."""
+    return np.sqrt(torque_constant * back_emf_constant * inverse / inductance)
 
 
 def torque_history(model, path: np.ndarray, dt: float) -> np.ndarray:
     """|τ| = |M q̈ + C q̇ + G| per sample and joint (samples × n), q̇ and q̈ by differences of the path."""
     v = np.gradient(path, dt, axis=0)
     a = np.gradient(v, dt, axis=0)
-    taus = [model.mass_matrix(q) @ ak + model.coriolis_matrix(q, vk) @ vk + model.gravity_torque(q)
-            for q, vk, ak in zip(path, v, a)]
-    return np.abs(np.array(taus))
+    return np.abs(inverse_terms(model, path, v, a, v))
 
 
 def torque_along(model, path: np.ndarray, dt: float) -> np.ndarray:

@@ -28,7 +28,7 @@ from ..motors import sized_from_limits
 from ..plant import friction
 from ..verdict import RK4_LIMIT
 from .inherited import own_keys
-from .path import electromechanical_modes, path_step, torque_history
+from .path import electromechanical_modes, mode_of, path_step, torque_history
 
 __all__ = ["sized_motors", "needed_torque", "rated_for", "MODE_SHARE", "HEADROOM"]
 
@@ -55,7 +55,7 @@ def _modes(spec, model, rated: np.ndarray, inverse: np.ndarray) -> np.ndarray:
     """ω_j of motors sized (:func:`~rled_redundant.motors.sized_from_limits`) for ``rated``."""
     c = sized_from_limits(rated, model.velocity_limits, supply_voltage=spec.supply_voltage,
                           electrical_time_constant=spec.electrical_time_constant, peak_current=spec.peak_current)
-    return np.sqrt(c["torque_constant"] * c["back_emf_constant"] * inverse / c["inductance"])
+    return mode_of(c["torque_constant"], c["back_emf_constant"], c["inductance"], inverse)
 
 
 def rated_for(spec, model, inverse: np.ndarray, target: float, effort: np.ndarray) -> np.ndarray:
