@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import signal
 from dataclasses import replace
 from typing import NamedTuple
 
@@ -205,8 +206,23 @@ def reference_interrupted(t, p):
     return sinusoid(t, p.inner)
 
 
+def reference_unwound_badly(t, p):
+    """Interrupted, and a library's error raised over the interruption while it unwinds (numba
+    loading a compiled form when SIGTERM comes: "no compiled object yet for Library …")."""
+    from rled_redundant.interrupts import Stopped
+    from rled_redundant.reference import sinusoid
+
+    if t > p.t_stop:
+        try:
+            raise Stopped(signal.SIGTERM)
+        finally:
+            raise RuntimeError("no compiled object yet for Library 'evaluate'")  # noqa: B012
+    return sinusoid(t, p.inner)
+
+
 @pytest.mark.parametrize("law, status", [(reference_that_fails, "stopped at t = 0.030 s"),
-                                         (reference_interrupted, "interrupted at t = 0.030 s")])
+                                         (reference_interrupted, "interrupted at t = 0.030 s (Ctrl-C)"),
+                                         (reference_unwound_badly, "interrupted at t = 0.030 s (SIGTERM)")])
 def test_a_law_that_stops_the_run_leaves_every_sample_before(law, status):
     setup = build(paper_scenario("g1", "proposed"))
     ref = setup.system.reference

@@ -7,7 +7,7 @@ import signal
 
 import pytest
 
-from rled_redundant.interrupts import Stopped, describe, exit_status, from_status, install
+from rled_redundant.interrupts import Stopped, behind, describe, exit_status, from_status, install
 
 
 @pytest.fixture
@@ -39,3 +39,37 @@ def test_what_stopped_a_run_is_read_back_from_its_status_and_never_from_an_earli
     assert exit_status(from_status(status)) == 128 + signum
     # a later Ctrl-C in the same process is a Ctrl-C: the earlier signal is not remembered
     assert exit_status(from_status(f"interrupted at t = 0.1 s ({describe(KeyboardInterrupt())})")) == 130
+
+
+def _raised(make):
+    try:
+        make()
+    except BaseException as exc:  # noqa: BLE001
+        return exc
+
+
+def _over_a_sigterm():
+    try:
+        raise Stopped(signal.SIGTERM)
+    finally:
+        raise RuntimeError("no compiled object yet for Library 'evaluate'")  # noqa: B012
+
+
+def _raised_from(cause):
+    def make():
+        raise ValueError("wrapped") from cause
+    return make
+
+
+def test_an_error_raised_over_an_interruption_is_that_interruption():
+    over = _raised(_over_a_sigterm)
+    assert isinstance(over, RuntimeError) and isinstance(behind(over), Stopped)
+    assert describe(behind(over)) == "SIGTERM"
+    assert isinstance(behind(_raised(_raised_from(KeyboardInterrupt()))), KeyboardInterrupt)
+    # an error of its own, or one raised while handling another error, is no interruption
+    assert behind(ValueError("a law's fault")) is None
+    assert behind(_raised(_raised_from(ZeroDivisionError()))) is None
+    looped = ValueError("a")
+    looped.__context__ = TypeError("b")
+    looped.__context__.__context__ = looped  # a cycle in the chain ends the walk
+    assert behind(looped) is None

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import signal
 
-__all__ = ["Stopped", "install", "reset_in_worker", "describe", "exit_status", "from_status", "SIGNALS"]
+__all__ = ["Stopped", "install", "reset_in_worker", "describe", "exit_status", "from_status", "behind", "SIGNALS"]
 
 #: The signals that stop a command as Ctrl-C does.
 SIGNALS = (signal.SIGTERM, signal.SIGHUP)
@@ -50,6 +50,20 @@ def reset_in_worker() -> None:
     stopping the worker (SIGTERM) ends it at once."""
     for signum in SIGNALS:
         signal.signal(signum, signal.SIG_DFL)
+
+
+def behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C or signal that ``exc`` was raised while handling, if any: a library caught
+    unwinding (numba loading a compiled form, a ``finally`` clause) raises its own error over the
+    interruption (``RuntimeError: no compiled object yet for Library …``), which is still the
+    interruption, not a fault. Follows the chain of ``__context__`` and ``__cause__``."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def describe(exc: BaseException) -> str:

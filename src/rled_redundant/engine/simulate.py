@@ -14,7 +14,7 @@ from typing import Callable
 import numpy as np
 
 from ..exceptions import LawError, ParameterError, RledError, SimulationDiverged
-from ..interrupts import describe
+from ..interrupts import behind, describe
 from ..results import COMPLETED, INTERRUPTED, STOPPED_BY_ERROR, Results
 from ..schema import to_plain
 from ..userlaws import ExitCalled, exception_text, exits_guarded
@@ -71,11 +71,12 @@ def simulate(system: System | Composition, options: SimulationOptions = Simulati
             first = int(logs.status[loop.STEP])
             if progress is not None:
                 progress(min(first / max(steps, 1), 1.0))
-    except KeyboardInterrupt as exc:
-        status = f"{INTERRUPTED} at t = {logs.status[loop.STEP] * options.dt:.3f} s ({describe(exc)})"
-    except (Exception, SystemExit, ExitCalled) as exc:  # noqa: BLE001 — a law's fault: its samples kept, the status names it
-        status = _law_stop(comp, exc, logs, options, s, work,
-                           lambda: _nonfinite_law(comp, runner, params, opts, options, marks, s, logs))
+    except (KeyboardInterrupt, Exception, SystemExit, ExitCalled) as exc:  # noqa: BLE001 — its samples kept, the status says why
+        if (stop := behind(exc)) is not None:  # Ctrl-C, SIGTERM, or an error a library raised over one while unwinding
+            status = f"{INTERRUPTED} at t = {logs.status[loop.STEP] * options.dt:.3f} s ({describe(stop)})"
+        else:  # a law's fault
+            status = _law_stop(comp, exc, logs, options, s, work,
+                               lambda: _nonfinite_law(comp, runner, params, opts, options, marks, s, logs))
     if progress is not None and status == COMPLETED:
         progress(1.0)
     results = _results(comp, logs, s, status, options, config, path, time.perf_counter() - started, derive)
