@@ -20,7 +20,7 @@ import numpy as np
 __all__ = ["hat", "cross", "exp_so3", "log_so3", "left_jacobian_inverse", "rpy_matrix"]
 
 _SMALL = 1e-6
-_NEXT, _AFTER = np.array([1, 2, 0]), np.array([2, 0, 1])  # the components of a × b: a_i+1 b_i+2 − a_i+2 b_i+1
+_NEXT = np.array([1, 2, 0])  # component i+1 (mod 3) at i
 
 
 def hat(w: np.ndarray) -> np.ndarray:
@@ -30,11 +30,12 @@ def hat(w: np.ndarray) -> np.ndarray:
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a × b`` over the last axis (of size 3), the other axes broadcast as ``np.cross`` does:
-    ``(a × b)_i = a_{i+1} b_{i+2} − a_{i+2} b_{i+1}`` (indices mod 3), four gathers and three
-    products. The same numbers as ``np.cross``, whose handling of axes (moveaxis, its checks) costs
-    several times the product on the small arrays of an arm (the 6×6×3 of
+    ``(a × b)_i = a_{i+1} b_{i+2} − a_{i+2} b_{i+1}`` (indices mod 3), written as
+    ``(a ∘ b_{·+1} − a_{·+1} ∘ b)_{i+1}``: three gathers and three operations, the same products
+    and difference as the formula, so the same numbers as ``np.cross``, whose handling of axes
+    (moveaxis, its checks) costs several times the product on the small arrays of an arm (the 6×6×3 of
     :func:`~rled_redundant.redundancy.jacobian_derivatives`: 4× on the interpreted path, 2.4× compiled)."""
-    return a[..., _NEXT] * b[..., _AFTER] - a[..., _AFTER] * b[..., _NEXT]
+    return (a * b[..., _NEXT] - a[..., _NEXT] * b)[..., _NEXT]
 
 
 def exp_so3(phi: np.ndarray) -> np.ndarray:
