@@ -364,3 +364,21 @@ def test_the_step_check_window_is_whole_when_the_step_does_not_divide_a_second(m
     monkeypatch.setattr(judging, "simulate", recorded)
     judge_run(setup, res, engine=ENGINE, check_step=True)
     assert windows == [(pytest.approx(1.0005), 667), (pytest.approx(1.0005), 1334)]
+
+
+@pytest.mark.parametrize("state, which", [
+    ([1.0, 2.0, 3.0], None),
+    ([1e308, 1e308, -5.0], None),     # finite entries whose sum overflows: no stop
+    ([1e308, 1e308, np.nan], 2),      # the same with a NaN: the entry named
+    ([0.0, -np.inf, 1.0], 1),
+])
+def test_the_step_check_stops_at_the_first_entry_that_is_not_finite(state, which):
+    from rled_redundant.engine import loop
+
+    s, status, value = np.array(state), np.zeros(loop.STATUS_SIZE, dtype=np.int64), np.zeros(1)
+    with np.errstate(over="ignore"):  # as the loop runs (simulate: the state's overflow is said by the check)
+        ok = loop.check(s, np.zeros(2), np.zeros((0, 4)), status, value)
+    assert ok == (which is None)
+    if which is not None:
+        assert status[loop.STOP] == loop.NOT_FINITE and status[loop.WHICH] == which
+        assert not np.isfinite(value[0])

@@ -99,10 +99,11 @@ def check(s, row, bounds, status, value):
     """Whether the run may go on: every entry of ``s`` finite, and every bound row
     ``(kind, start, stop, limit)`` kept — kind 0: max |s[start:stop]|, kind 1: ‖row[start:stop]‖.
     Else the reason into ``status[STOP]``, ``status[WHICH]`` and the offending value into ``value[0]``."""
-    for i in range(s.size):
-        if not math.isfinite(s[i]):
-            status[STOP], status[WHICH], value[0] = NOT_FINITE, i, s[i]
-            return False
+    if not math.isfinite(s.sum()):  # one sum (it overflows only when an entry is huge), then the entry
+        for i in range(s.size):
+            if not math.isfinite(s[i]):
+                status[STOP], status[WHICH], value[0] = NOT_FINITE, i, s[i]
+                return False
     for b in range(bounds.shape[0]):
         start, stop, limit = int(bounds[b, 1]), int(bounds[b, 2]), bounds[b, 3]
         if bounds[b, 0] == 0.0:
