@@ -120,3 +120,30 @@ def test_the_step_check_runs_only_where_what_is_left_of_the_budget_holds_it():
     cheap = dear._replace(step=1e-9)
     _, _, stepped = _check(tuning, 0.05, "interpreted", lines.append, Clock(seconds=100.0), cheap)
     assert stepped
+
+
+def test_a_check_that_went_on_compiled_mid_run_is_said_so_and_does_not_set_the_steps_cost(monkeypatch):
+    import rled_redundant.scenario as scenario_module
+    from rled_redundant.tune import tune
+    from rled_redundant.tune.check import _check
+
+    tuning = tune(load_scenario("paper"))
+    dt = tuning.scenario.simulation.dt
+    given = StepCost(step=5.0, build=0.0, path="interpreted", dt=dt)  # (far from what a step costs)
+    real = scenario_module.run
+
+    def switched(scenario, **kw):  # the run as the background compile's arrival at t = 0.05 s leaves its config
+        results = real(scenario, **kw)
+        results.config = {**results.config, "engine": "compiled", "compiled_from": 0.05}
+        return results
+
+    lines = []
+    monkeypatch.setattr(scenario_module, "run", switched)
+    _, cost, _ = _check(tuning, 0.2, "interpreted", lines.append, Clock(seconds=100.0), given, step_check=False)
+    # a mix of both paths' costs: the step's cost stays as measured, on its path (the next check measures the compiled)
+    assert cost == given
+    assert any("s, interpreted, then compiled from t = 0.05 s)" in line for line in lines)
+    monkeypatch.setattr(scenario_module, "run", real)
+    lines.clear()
+    _, cost, _ = _check(tuning, 0.2, "interpreted", lines.append, Clock(seconds=100.0), given, step_check=False)
+    assert cost.step < 1.0 and cost.path == "interpreted" and any(line.endswith("s, interpreted)") for line in lines)

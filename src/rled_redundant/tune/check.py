@@ -312,9 +312,11 @@ def _check(tuning: Tuning, horizon: float, engine: str, say, clock: Clock, cost:
     results = run(check, engine=engine, progress=clock.watch(horizon))
     wall = time.perf_counter() - started
     steps = results.final_time / dt
-    if steps >= 100:  # the step's cost as this run took it (the machine's load as it is now)
+    switched = results.config.get("compiled_from")  # [s] under auto: the compiled form became ready mid-run
+    if steps >= 100 and switched is None:  # the step's cost as this run took it (the machine's load as it is now)
         cost = cost._replace(step=max(1e-9, (wall - cost.build) / steps), path=str(results.config.get("engine",
                                                                                                       cost.path)))
+    # (a run that went on compiled mid-run took a mix of both paths' costs: the next check measures the compiled one)
     window = 3.0 * min(1.0, horizon) / dt * cost.step * SAFETY
     if step_check and results.completed and clock.left() < window:
         say(f"dt = {dt:g} s: the step check not run: it would take about {window:.0f} s, {max(clock.left(), 0):.0f} s "
@@ -326,10 +328,18 @@ def _check(tuning: Tuning, horizon: float, engine: str, say, clock: Clock, cost:
     l2 = l2_per_coordinate(results, 1.0) if late else l2_per_coordinate(results)
     pose = tuning.scenario.robot.task.value == "pose"
     say(f"dt = {dt:g} s: {results.verdict['level']}, L²[e] {'after 1 s' if late else 'over the run'} "
-        f"{l2_text(l2, pose)} ({time.perf_counter() - started:.1f} s)")
+        f"{l2_text(l2, pose)} ({time.perf_counter() - started:.1f} s, {_path_text(results.config, cost.path)})")
     for reason in results.verdict["reasons"]:
         say(f"    {reason['severity']}: {reason['message']}")
     return Checked(tuning, results, l2, results.verdict), cost, step_check and results.completed
+
+
+def _path_text(config: dict, path: str) -> str:
+    """Which engine path a check's run took: one, or interpreted until the compiled form was ready."""
+    switched = config.get("compiled_from")
+    if switched is not None:
+        return f"interpreted, then compiled from t = {switched:.3g} s"
+    return str(config.get("engine", path))
 
 
 def l2_text(l2, pose: bool) -> str:
