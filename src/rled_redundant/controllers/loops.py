@@ -8,7 +8,8 @@ gains within a budget of modes (``ControllerKind.tuning``, :class:`~.base.Tuning
 - **K₁** per joint so that the outer loop's fastest mode, max over the path of λ_max(M̂⁻¹K₁)
   (with a margin for the true arm being lighter than the known model), is at the budget, the
   given K₁ kept where it is slower (:func:`tune_outer`);
-- **α** (the task-space error's rate) a twentieth of the outer loop's mode (:func:`tune_alpha`);
+- **α** (the task-space error's rate) a twentieth of the outer loop's mode, a given one up to a
+  tenth kept (:func:`tune_alpha`);
 - **the robust terms' caps and floors**, so that each robust term's gain inside its boundary
   layer, ρ_max²/δ_min, adds at most the robust budget to its loop (:func:`tune_robust`).
 """
@@ -73,10 +74,12 @@ def tune_outer(ctx: TuningContext, budget: float, why: str = "") -> tuple[list[C
 
 
 def tune_alpha(ctx: TuningContext, omega_o: float) -> list[Choice]:
-    """α, the task error's own rate (ė = −αe + J r), a twentieth of the velocity loop it rides on."""
+    """α, the task error's own rate (ė = −αe + J r), a twentieth of the velocity loop it rides on;
+    a given α between a twentieth and a tenth of it kept (slower than the loop it rides on all the
+    same: lowering ur5_circle's α = 10 to 7.1 raised its L²[e] after 1 s by half over 5 s)."""
     alpha = np.asarray(ctx.p.gains.alpha, dtype=float)
     wanted = np.full(alpha.shape, omega_o / 20.0)
-    if np.allclose(alpha, wanted, rtol=0.05):
+    if np.allclose(alpha, wanted, rtol=0.05) or np.all((alpha >= wanted) & (alpha <= 2.0 * wanted)):
         return []
     return [Choice("alpha", [float(f"{a:.4g}") for a in wanted],
                    f"a twentieth of the outer loop's mode {omega_o:.3g} rad/s: the task error converges at "

@@ -253,14 +253,26 @@ def _tune_current_loop(ctx: TuningContext, omega_o: float) -> list[Choice]:
     Kd1 = np.asarray(gains.Kd1, dtype=float)
     inner = (own + Kd1) * ctx.margin / km.inductance
     wanted = min(omega_o, ctx.budget / ctx.margin)
-    if np.any(inner > ctx.budget) or np.any(inner < 0.5 * wanted):
-        Kd1 = np.clip(wanted * km.inductance - own, 0.1, None)
+    fast, slow = inner > ctx.budget, inner < 0.5 * wanted
+    if np.any(fast) or np.any(slow):
+        # per motor: one too fast for the step down to the step's budget, one slower than half the outer loop up
+        # to it, the others kept (a current loop faster than the outer loop holds the torque closer: the rule is
+        # "no slower", and lowering a given K_d1 to the outer loop's mode cost ur5_circle 1.9 -> 18 mm over 5 s)
+        mode = np.where(fast, ctx.budget / ctx.margin, np.where(slow, wanted, inner / ctx.margin))
+        Kd1 = np.clip(mode * km.inductance - own, 0.1, None)
         low, high = float(np.min(inner)) / ctx.margin, float(np.max(inner)) / ctx.margin
         was = f"{low:.3g}" if f"{low:.3g}" == f"{high:.3g}" else f"{low:.3g}–{high:.3g}"
-        out.append(Choice("Kd1", [float(f"{k:.4g}") for k in Kd1],
-                          f"the current loop's mode {'K_d1/L̂' if feedforward else '(R̂ + K_d1)/L̂'} at the outer "
-                          f"loop's {wanted:.3g} rad/s (was {was} rad/s), within the step"))
+        what = "K_d1/L̂" if feedforward else "(R̂ + K_d1)/L̂"
+        out.append(Choice("Kd1", [float(f"{k:.4g}") for k in np.broadcast_to(Kd1, inner.shape)],
+                          f"the current loop's mode {what} within the step's {ctx.budget / ctx.margin:.3g} rad/s and "
+                          f"no slower than the outer loop's {wanted:.3g} rad/s (was {was} rad/s)"
+                          + ("" if np.all(fast | slow) else f"; motors {_motor_list(~(fast | slow))} kept")))
     return out
+
+
+def _motor_list(which: np.ndarray) -> str:
+    """Motors as 1-based numbers, e.g. "4, 5, 6"."""
+    return ", ".join(str(i + 1) for i in np.flatnonzero(which))
 
 
 def review(results, gains, thresholds) -> list[Finding]:
