@@ -147,3 +147,69 @@ def test_a_check_that_went_on_compiled_mid_run_is_said_so_and_does_not_set_the_s
     lines.clear()
     _, cost, _ = _check(tuning, 0.2, "interpreted", lines.append, Clock(seconds=100.0), given, step_check=False)
     assert cost.step < 1.0 and cost.path == "interpreted" and any(line.endswith("s, interpreted)") for line in lines)
+
+
+def _short_until_compiled(monkeypatch, states):
+    """check._within_budget as a check whose horizon the interpreted path's cost shortens to 2 s (and
+    the compiled path's does not), the compiled form's state ``states[0]`` at first, then
+    ``states[1]`` after tune waited; what was waited for and measured."""
+    from types import SimpleNamespace
+
+    from rled_redundant.tune import check
+
+    seen = {"waited": 0, "measured": 0}
+
+    def within(tuning, horizon, cost, clock, engine, say, unchecked):
+        ran = horizon if cost.path == "compiled" else 2.0
+        if ran < horizon:
+            unchecked.append(f"checked over {ran:g} s instead of {horizon:g} s (the budget)")
+        return check.Checked(tuning, SimpleNamespace(final_time=ran), [1e-4], {"level": "valid", "reasons": []}), cost
+
+    def wait(scenario, clock):
+        seen["waited"] += 1
+        return states[1]
+
+    def measure(scenario, engine):
+        seen["measured"] += 1
+        return StepCost(step=1e-5, build=0.1, path="compiled", dt=scenario.simulation.dt)
+
+    monkeypatch.setattr(check, "_within_budget", within)
+    monkeypatch.setattr(check, "compiled_form", lambda scenario: states[0])
+    monkeypatch.setattr(check, "wait_compiled", wait)
+    monkeypatch.setattr(check, "measure", measure)
+    return seen
+
+
+def _checks(engine="auto"):
+    from rled_redundant.tune.check import Tuning, _Checks
+
+    lines = []
+    checks = _Checks(target=5e-3, engine=engine, say=lines.append, clock=Clock(seconds=100.0),
+                     cost=StepCost(step=5e-3, build=0.1, path="interpreted", dt=1e-3))
+    return checks, Tuning(scenario=load_scenario("paper")), lines
+
+
+def test_a_check_the_budget_shortened_is_checked_again_over_its_horizon_once_its_compiled_form_is_ready(monkeypatch):
+    seen = _short_until_compiled(monkeypatch, ("preparing", "ready"))
+    checks, tuning, lines = _checks()
+    assert checks.at_step(tuning, 8.0)
+    assert checks.best.results.final_time == 8.0 and checks.unchecked == []  # the 2 s check's note gone with it
+    assert seen == {"waited": 1, "measured": 1} and checks.cost.path == "compiled"
+    assert any("waiting for its compiled form (preparing" in line for line in lines)
+    assert any("checked again over the whole 8 s" in line for line in lines)
+
+
+def test_a_check_stays_as_it_ran_when_its_compiled_form_is_not_ready_within_the_budget_or_not_asked_for(monkeypatch):
+    seen = _short_until_compiled(monkeypatch, ("preparing", "preparing"))
+    checks, tuning, lines = _checks()
+    assert checks.at_step(tuning, 8.0)
+    assert checks.best.results.final_time == 2.0 and checks.unchecked == ["checked over 2 s instead of 8 s (the budget)"]
+    assert seen == {"waited": 1, "measured": 0}
+    assert any("the compiled form was not ready within the budget (preparing)" in line for line in lines)
+    seen = _short_until_compiled(monkeypatch, ("ready", "ready"))
+    checks, tuning, lines = _checks(engine="interpreted")  # (the user's choice: no compiled path)
+    assert checks.at_step(tuning, 8.0) and checks.best.results.final_time == 2.0 and seen["measured"] == 0
+    seen = _short_until_compiled(monkeypatch, ("preparing", "ready"))
+    checks, tuning, lines = _checks()
+    assert checks.at_step(tuning, 2.0)  # a check that covered its horizon: nothing to check again
+    assert checks.best.results.final_time == 2.0 and seen == {"waited": 0, "measured": 0}

@@ -18,8 +18,8 @@ from typing import NamedTuple
 
 from ..exceptions import RledError
 
-__all__ = ["Clock", "StepCost", "OutOfBudget", "measure", "check_steps", "compiled_form", "DEFAULT_BUDGET",
-           "PROBE_STEPS", "PROBE_LONGER", "SAFETY"]
+__all__ = ["Clock", "StepCost", "OutOfBudget", "measure", "check_steps", "compiled_form", "wait_compiled",
+           "DEFAULT_BUDGET", "PROBE_STEPS", "PROBE_LONGER", "SAFETY", "WAIT_RESERVE"]
 
 #: [s] the checks' budget without ``--budget``.
 DEFAULT_BUDGET = 180.0
@@ -31,6 +31,10 @@ PROBE_LONGER = 4
 SHORTEST = 1.5
 #: The margin on a step's cost for what cannot be stopped once it runs (the step check's windows).
 SAFETY = 1.3
+#: [s] of the budget kept for a check on the compiled path when tune waits for its form (its measure, the check).
+WAIT_RESERVE = 20.0
+#: [s] between two looks at the compiled form's state while tune waits for it.
+WAIT_EVERY = 2.0
 
 
 class OutOfBudget(RledError):
@@ -123,4 +127,19 @@ def compiled_form(scenario) -> str:
         spec = {"scenario": scenario.to_dict(), "source": None if scenario.source is None else str(scenario.source)}
         if accel.prepare_in_background(spec, setup.composition) is not None:
             state = "queued"
+    return state
+
+
+def wait_compiled(scenario, clock: Clock, keep: float = WAIT_RESERVE) -> str:
+    """The state of the scenario's compiled form once it is no longer queued or preparing (the
+    background compile), or when waiting longer would leave less than ``keep`` [s] of ``clock``'s
+    budget; looked at every :data:`WAIT_EVERY` s."""
+    from .. import accel
+    from ..scenario import build
+
+    comp = build(scenario).composition
+    state = accel.status(comp)
+    while state in ("queued", "preparing") and clock.left() - WAIT_EVERY > keep:
+        time.sleep(WAIT_EVERY)
+        state = accel.status(comp)
     return state

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..engine.options import whole_steps
-from .budget import (DEFAULT_BUDGET, PROBE_LONGER, PROBE_STEPS, SAFETY, SHORTEST, Clock, StepCost, compiled_form,
-                     measure)
+from .budget import (DEFAULT_BUDGET, PROBE_LONGER, PROBE_STEPS, SAFETY, SHORTEST, WAIT_RESERVE, Clock, StepCost,
+                     compiled_form, measure, wait_compiled)
 from .choose import Prepared, Tuning, prepare, round_down, toml, tune
 from .actuators import GAIN_CUT, gains_cut
 from .rules import answers
@@ -153,10 +153,12 @@ class _Checks:
         for fix in range(FIXES + 1):
             current = tuning.with_choices(self.extra)
             self.compiled(current.scenario)
+            mark = len(self.unchecked)
             checked, self.cost = _within_budget(current, horizon, self.cost, self.clock, self.engine, self.say,
                                                 self.unchecked)
             if checked is None:
                 return True
+            checked = self.on_compiled(current, horizon, checked, mark)
             answering, self.open = self.open is not None and self.open[1] is self.best, None
             # the answers to the best check, at its level or better, replace it: the file holds what tune tried last
             if self.best is None or checked.rank() < self.best.rank() or (
@@ -195,6 +197,39 @@ class _Checks:
                     "integration: ") + "): the answers are checked at the next step")
                 return False
         return False
+
+    def on_compiled(self, tuning: Tuning, horizon: float, checked: Checked, mark: int) -> Checked:
+        """A check the budget left short (``self.unchecked`` grew past ``mark``: a shorter horizon, no step
+        check, a stop) on the interpreted path under auto, checked again over ``horizon`` on the compiled path
+        when the background compile is ready, or becomes ready while tune waits for it (until
+        :data:`~rled_redundant.tune.budget.WAIT_RESERVE` s before the budget ends): the run goes on compiled
+        the moment the form is ready, but its horizon was fitted to the interpreted path's cost. The longer
+        of the two checks kept."""
+        dt = tuning.scenario.simulation.dt
+        if (self.engine != "auto" or len(self.unchecked) == mark or self.cost.path == "compiled"
+                or checked.results is None or self.clock.left() <= WAIT_RESERVE):
+            return checked
+        state = compiled_form(tuning.scenario)
+        if state in ("queued", "preparing"):
+            self.say(f"dt = {dt:g} s: waiting for its compiled form ({state}, in the background) to check it again "
+                     f"over the whole {horizon:g} s, until {WAIT_RESERVE:g} s before the budget ends …")
+            state = wait_compiled(tuning.scenario, self.clock)
+            if state != "ready":
+                self.say(f"dt = {dt:g} s: the compiled form was not ready within the budget ({state}): the check "
+                         "stays as it ran")
+        if state != "ready":
+            return checked
+        self.cost = measure(tuning.scenario, self.engine)
+        self.say(f"the compiled form is ready: a step costs {1e3 * self.cost.step:.3g} ms on the {self.cost.path} path; "
+                 f"dt = {dt:g} s checked again over the whole {horizon:g} s")
+        left_out = self.unchecked[mark:]
+        del self.unchecked[mark:]
+        again, self.cost = _within_budget(tuning, horizon, self.cost, self.clock, self.engine, self.say,
+                                          self.unchecked)
+        if again is None or again.results.final_time < checked.results.final_time:
+            self.unchecked[mark:] = left_out
+            return checked
+        return again
 
     def compiled(self, scenario) -> None:
         """Under auto, the compiled form queued when missing, and a step's cost measured again once it is ready."""
