@@ -18,7 +18,7 @@ from ..schema import sized
 from .specs import StartKind
 from .tables import Scenario
 
-__all__ = ["with_start", "first_signals"]
+__all__ = ["with_start", "FirstSignals"]
 
 
 def with_start(scenario: Scenario, system: System, model: RobotModel, q_guess, orientation, ckind) -> System:
@@ -34,20 +34,20 @@ def with_start(scenario: Scenario, system: System, model: RobotModel, q_guess, o
     carries_current = "I" in state._fields  # (the RLED plant's state: q, q̇ and the armature currents)
     fields = {"q": q0, "v": zeros, "I": zeros} if carries_current else {"q": q0, "v": zeros}
     system = _replace_component(system, "plant", initial=state(**fields))
-    composed = []  # (the systems below differ in their initial states only: composed once)
+    signals_at_start = FirstSignals()  # (the systems below differ in their initial states only: composed once)
     if init.kind is StartKind.ON_PATH and ckind.on_path is not None:
         v0, current = zeros, None
         for _ in range(3):  # q̇ on the path depends on q̇ itself (through ġ): a few corrections
-            start = ckind.start_on_path(first_signals(system, composed), system.controller.values, model.n)
+            start = ckind.start_on_path(signals_at_start(system), system.controller.values, model.n)
             v0 = v0 + np.asarray(start.velocity_error, dtype=float)
             system = _replace_component(system, "plant", initial=state(**{**fields, "v": v0}))
-        start = ckind.start_on_path(first_signals(system, composed), system.controller.values, model.n)
+        start = ckind.start_on_path(signals_at_start(system), system.controller.values, model.n)
         current = start.current
         if carries_current and current is not None:
             system = _replace_component(system, "plant", initial=state(**{**fields, "v": v0,
                                                                           "I": np.asarray(current, dtype=float)}))
     if ckind.settle is not None:  # whatever the start, e.g. a command filter at the desired current
-        signals = first_signals(system, composed)
+        signals = signals_at_start(system)
         system = _replace_component(system, "controller", initial=ckind.settle(system.controller.initial, signals,
                                                                                  system.controller.values))
     return system
@@ -99,25 +99,30 @@ def _replace_component(system: System, role: str, **changes) -> System:
     return replace(system, **{role: replace(getattr(system, role), **changes)})
 
 
-def first_signals(system: System, composed: list | None = None) -> dict:
-    """The signals of one evaluation of the closed loop at t = 0 (the interpreted path).
-    ``composed``: a list that keeps the composition and its module of the first system it is
-    given for the next, which differ from it only in their initial states (what the
-    composition is made of — the laws, their classes and sizes — is the same: composed once)."""
-    composed = [] if composed is None else composed
-    if not composed:
-        comp = compose(system)
-        composed += [comp, interpreted(comp)]
-    comp, module = replace(composed[0], system=system), composed[1]
-    s = comp.initial_state()
-    rate, row = np.zeros(comp.size), np.zeros(comp.row_size)
-    params = comp.params(system.known, system.plant.values.robot, SimulationOptions())
-    try:
-        module.closed_loop(0.0, s, rate, row, True, params)
-    except Exception:
-        check_system(system)  # a law that fails at this start (composed once: not checked here yet), said by name
-        raise
-    out = {}
-    for lay in comp.signal_layouts.values():
-        out.update({k: v[0] for k, v in lay.columns(row[None, :]).items()})
-    return out
+class FirstSignals:
+    """The signals of one evaluation of the closed loop at t = 0 (the interpreted path), of
+    systems that differ only in their initial states: the first system given is composed (its
+    composition and module kept), the next ones reuse them — what a composition is made of, the
+    laws, their classes and sizes, is the same."""
+
+    def __init__(self) -> None:
+        self._comp, self._module = None, None
+
+    def __call__(self, system: System) -> dict:
+        if self._comp is None:
+            self._comp = compose(system)
+            self._module = interpreted(self._comp)
+        comp = replace(self._comp, system=system)
+        s = comp.initial_state()
+        rate, row = np.zeros(comp.size), np.zeros(comp.row_size)
+        params = comp.params(system.known, system.plant.values.robot, SimulationOptions())
+        try:
+            self._module.closed_loop(0.0, s, rate, row, True, params)
+        except Exception:
+            check_system(system)  # a law that fails at this start (composed once: not checked here yet), said by name
+            raise
+        out = {}
+        for lay in comp.signal_layouts.values():
+            out.update({k: v[0] for k, v in lay.columns(row[None, :]).items()})
+        return out
+
