@@ -11,7 +11,7 @@ import pytest
 from rled_redundant.exceptions import OutputInUseError
 from rled_redundant.scenario import load_scenario, run
 from rled_redundant.tune import add_tune_arguments, tune_and_check, tune_command
-from rled_redundant.tune.budget import Clock, OutOfBudget, StepCost, check_steps
+from rled_redundant.tune.budget import SAFETY, Clock, OutOfBudget, StepCost, check_steps
 
 
 def _args(*argv):
@@ -26,20 +26,22 @@ def test_a_check_is_estimated_as_its_steps_times_a_steps_cost():
     assert check_steps(5.0, 1e-3) == pytest.approx(8000)
     assert cost.check(5.0, 1e-3) == pytest.approx(1.5 + 8000 * 2e-3)
     assert cost.check(5.0, 5e-4) == pytest.approx(1.5 + 16000 * 2e-3)
-    # the longest horizon that fits 10 s: (10 − 1.5)/2e-3 steps less the step check's 3 s
-    assert cost.horizon_within(10.0, 1e-3) == pytest.approx((10.0 - 1.5) / 2e-3 * 1e-3 - 3.0)
+    # the longest horizon that fits 10 s: (10 − 1.5)/2e-3 steps less the step check's 3 s with its margin
+    assert cost.horizon_within(10.0, 1e-3) == pytest.approx((10.0 - 1.5) / 2e-3 * 1e-3 - 3.0 * SAFETY)
+    assert cost.horizon_within(10.0, 1e-3, step_check=False) == pytest.approx((10.0 - 1.5) / 2e-3 * 1e-3)
     assert cost.horizon_within(1.0, 1e-3) == 0.0
 
 
 @pytest.mark.slow  # (the default run under 5 minutes on 2 cores; CI runs it with -m slow)
 def test_the_estimate_is_said_before_any_check_with_the_path_it_was_measured_on():
     lines = []
+    # (a budget no load can end: at the default 180 s this failed at loads of 7 and more, the check shortened)
     checked = tune_and_check(load_scenario("paper"), horizon=0.1, halvings=1, engine="interpreted", log=lines.append,
-                             target=1.0)
+                             target=1.0, budget=3600.0)
     plan = next(i for i, line in enumerate(lines) if line.startswith("checks: "))
     first = next(i for i, line in enumerate(lines) if "checking by" in line)
     assert plan < first
-    assert "on the interpreted path" in lines[plan] and "budget 180 s" in lines[plan]
+    assert "on the interpreted path" in lines[plan] and "budget 3600 s (--budget)" in lines[plan]
     dt = checked.tuning.scenario.simulation.dt
     assert f"{dt:g} s: " in lines[plan]
     assert checked.unchecked == []

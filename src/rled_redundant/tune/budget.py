@@ -53,9 +53,11 @@ class StepCost(NamedTuple):
         return self.build + check_steps(horizon, dt) * self.step
 
     def horizon_within(self, seconds: float, dt: float, step_check: bool = True) -> float:
-        """[s] the longest horizon whose check (with its step check, or without) fits in ``seconds`` (0: none)."""
+        """[s] the longest horizon whose check (with its step check, or without) fits in ``seconds`` (0: none);
+        the step check's windows with the margin :data:`SAFETY` by which they are decided after the run (without
+        it, ur5_circle's 5.7 s check left 55 s for windows estimated at 77 s, and ran without them)."""
         steps = max(0.0, seconds - self.build) / self.step
-        return max(0.0, steps * dt - (3.0 if step_check else 0.0))
+        return max(0.0, steps * dt - (3.0 * SAFETY if step_check else 0.0))
 
 
 def check_steps(horizon: float, dt: float) -> float:
