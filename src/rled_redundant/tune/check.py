@@ -213,10 +213,14 @@ class _Checks:
         if state in ("queued", "preparing"):
             self.say(f"dt = {dt:g} s: waiting for its compiled form ({state}, in the background) to check it again "
                      f"over the whole {horizon:g} s, until {WAIT_RESERVE:g} s before the budget ends …")
+            waited = time.perf_counter()
             state = wait_compiled(tuning.scenario, self.clock)
+            waited = time.perf_counter() - waited
             if state != "ready":
-                self.say(f"dt = {dt:g} s: the compiled form was not ready within the budget ({state}): the check "
-                         "stays as it ran")
+                self.say(f"dt = {dt:g} s: the compiled form was not ready within the budget ({state}, waited "
+                         f"{waited:.0f} s): the check stays as it ran")
+            else:
+                self.say(f"dt = {dt:g} s: the compiled form became ready after {waited:.0f} s of waiting")
         if state != "ready":
             return checked
         self.cost = measure(tuning.scenario, self.engine)
