@@ -198,6 +198,7 @@ def test_a_check_the_budget_shortened_is_checked_again_over_its_horizon_once_its
     assert checks.best.results.final_time == 8.0 and checks.unchecked == []  # the 2 s check's note gone with it
     assert seen == {"waited": 1, "measured": 1} and checks.cost.path == "compiled"
     assert any("waiting for its compiled form (preparing" in line for line in lines)
+    assert any("the compiled form became ready after " in line for line in lines)
     assert any("checked again over the whole 8 s" in line for line in lines)
 
 
@@ -207,7 +208,7 @@ def test_a_check_stays_as_it_ran_when_its_compiled_form_is_not_ready_within_the_
     assert checks.at_step(tuning, 8.0)
     assert checks.best.results.final_time == 2.0 and checks.unchecked == ["checked over 2 s instead of 8 s (the budget)"]
     assert seen == {"waited": 1, "measured": 0}
-    assert any("the compiled form was not ready within the budget (preparing)" in line for line in lines)
+    assert any("the compiled form was not ready within the budget (preparing, waited " in line for line in lines)
     seen = _short_until_compiled(monkeypatch, ("ready", "ready"))
     checks, tuning, lines = _checks(engine="interpreted")  # (the user's choice: no compiled path)
     assert checks.at_step(tuning, 8.0) and checks.best.results.final_time == 2.0 and seen["measured"] == 0
