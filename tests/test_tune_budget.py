@@ -216,3 +216,31 @@ def test_a_check_stays_as_it_ran_when_its_compiled_form_is_not_ready_within_the_
     checks, tuning, lines = _checks()
     assert checks.at_step(tuning, 2.0)  # a check that covered its horizon: nothing to check again
     assert checks.best.results.final_time == 2.0 and seen == {"waited": 0, "measured": 0}
+
+
+@pytest.mark.slow  # (tune of the paper's arm, a short run, the start of a step check)
+def test_a_step_check_the_budget_ends_in_is_stopped_and_the_run_judged_without_it(monkeypatch):
+    import rled_redundant.scenario as scenario_module
+    from rled_redundant.tune import tune
+    from rled_redundant.tune.check import _check
+
+    tuning = tune(load_scenario("paper"))
+    clock = Clock(seconds=100.0)
+    real = scenario_module.judge_run
+    windows = []
+
+    def budget_ends_now(setup, results, **kw):  # the budget ends as the step check starts (a load that rose)
+        clock.seconds = clock.spent()
+        windows.append(kw.get("check_step"))
+        return real(setup, results, **kw)
+
+    monkeypatch.setattr(scenario_module, "judge_run", budget_ends_now)
+    lines = []
+    cheap = StepCost(step=1e-9, build=0.0, path="interpreted", dt=tuning.scenario.simulation.dt)
+    # (0.6 s: its windows are runs of several chunks, the budget looked at between them)
+    checked, _, stepped = _check(tuning, 0.6, "interpreted", lines.append, clock, cheap)
+    assert windows == [True] and not stepped and clock.ran_out is None
+    assert any("the step check stopped where the budget ended: the run judged without it" in line for line in lines)
+    # the run's own verdict: no step check in it, nothing of the stopped windows
+    assert checked.results.completed and checked.verdict is checked.results.verdict
+    assert not any("halving dt" in r["message"] or "stopped" in r["message"] for r in checked.verdict["reasons"])

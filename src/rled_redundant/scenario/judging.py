@@ -35,10 +35,12 @@ def run(scenario: Scenario, *, progress: Callable[[float], None] | None = None, 
     return results
 
 
-def judge_run(setup: Setup, results: Results, *, engine: str = "auto", check_step: bool = False) -> Verdict:
+def judge_run(setup: Setup, results: Results, *, engine: str = "auto", check_step: bool = False,
+              progress: Callable[[float], None] | None = None) -> Verdict:
     """The verdict on a run of ``setup`` (:func:`~rled_redundant.verdict.judge_setup`: both its
     parts, whether its gains and step fit, its controller's review), with ``check_step`` the
-    rerun of its first second."""
+    rerun of its first second; ``progress`` each rerun's progress callback (a caller's budget:
+    one that stops a rerun has that rerun's verdict to set aside)."""
     step = None
     if check_step and results.completed:
         base = setup.scenario.simulation
@@ -48,7 +50,7 @@ def judge_run(setup: Setup, results: Results, *, engine: str = "auto", check_ste
             # a sampled controller keeps its sample rate: as many more steps per sample as dt is shorter
             period = None if base.control_period is None else max(1, round(base.control_period * base.dt / dt))
             options = base.replace(horizon=window, dt=dt, log_every=1, control_period=period)
-            rerun = simulate(setup.system, options, engine=engine, config=setup.config)
+            rerun = simulate(setup.system, options, engine=engine, config=setup.config, progress=progress)
             if rerun.status.startswith(INTERRUPTED):  # Ctrl-C, which the engine made a status: no verdict of it
                 raise KeyboardInterrupt
             return rerun

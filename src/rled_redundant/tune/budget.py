@@ -29,7 +29,8 @@ PROBE_STEPS = 40
 PROBE_LONGER = 4
 #: [s] the shortest check worth running (its L²[e] after the first second needs more than a second).
 SHORTEST = 1.5
-#: The margin on a step's cost for what cannot be stopped once it runs (the step check's windows).
+#: The margin on a step's cost by which a check's horizon leaves room for its step check's windows (which
+#: stop where the budget ends: planned without it, a slower step than the probe's lost them).
 SAFETY = 1.3
 #: [s] of the budget kept for a check on the compiled path when tune waits for its form (its measure, the check).
 WAIT_RESERVE = 20.0

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..engine.options import whole_steps
-from .budget import (DEFAULT_BUDGET, PROBE_LONGER, PROBE_STEPS, SAFETY, SHORTEST, WAIT_RESERVE, Clock, StepCost,
+from .budget import (DEFAULT_BUDGET, PROBE_LONGER, PROBE_STEPS, SHORTEST, WAIT_RESERVE, Clock, StepCost,
                      compiled_form, measure, wait_compiled)
 from .choose import Prepared, Tuning, prepare, round_down, toml, tune
 from .actuators import GAIN_CUT, gains_cut
@@ -338,7 +338,7 @@ def _check(tuning: Tuning, horizon: float, engine: str, say, clock: Clock, cost:
            step_check: bool = True) -> tuple[Checked, StepCost, bool]:
     """One check: a ``horizon`` run of the tuned scenario (stopped where the budget ends), then the
     step check when what is left of the budget holds it at the step's cost the run itself took
-    (its windows cannot be stopped), its verdict said; the step's cost as the run measured it, and
+    (its windows stopped where the budget ends too, the run's own verdict then kept), its verdict said; the step's cost as the run measured it, and
     whether the step check ran."""
     from ..metrics import l2_per_coordinate
     from ..scenario import build, judge_run, run
@@ -356,13 +356,19 @@ def _check(tuning: Tuning, horizon: float, engine: str, say, clock: Clock, cost:
         cost = cost._replace(step=max(1e-9, (wall - cost.build) / steps), path=str(results.config.get("engine",
                                                                                                       cost.path)))
     # (a run that went on compiled mid-run took a mix of both paths' costs: the next check measures the compiled one)
-    window = 3.0 * min(1.0, horizon) / dt * cost.step * SAFETY
+    window = 3.0 * min(1.0, horizon) / dt * cost.step
     if step_check and results.completed and clock.left() < window:
         say(f"dt = {dt:g} s: the step check not run: it would take about {window:.0f} s, {max(clock.left(), 0):.0f} s "
             "of the budget are left")
         step_check = False
     if step_check and results.completed:
-        results.verdict = judge_run(build(check), results, engine=engine, check_step=True).to_dict()
+        # its windows stop where the budget ends, as the run does: the run's own verdict then stands, said
+        judged = judge_run(build(check), results, engine=engine, check_step=True, progress=clock.watch(1.0))
+        if clock.ran_out is None:
+            results.verdict = judged.to_dict()
+        else:
+            clock.ran_out, step_check = None, False
+            say(f"dt = {dt:g} s: the step check stopped where the budget ended: the run judged without it")
     late = results.final_time > 1.0
     l2 = l2_per_coordinate(results, 1.0) if late else l2_per_coordinate(results)
     pose = tuning.scenario.robot.task.value == "pose"
