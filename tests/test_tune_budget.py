@@ -22,12 +22,13 @@ def _args(*argv):
 
 def test_a_check_is_estimated_as_its_steps_times_a_steps_cost():
     cost = StepCost(step=2e-3, build=1.5, path="interpreted", dt=1e-3)
-    # a 5 s run, then the step check's first second at dt and at dt/2: 5 + 1 + 2 seconds of steps
-    assert check_steps(5.0, 1e-3) == pytest.approx(8000)
-    assert cost.check(5.0, 1e-3) == pytest.approx(1.5 + 8000 * 2e-3)
-    assert cost.check(5.0, 5e-4) == pytest.approx(1.5 + 16000 * 2e-3)
-    # the longest horizon that fits 10 s: (10 − 1.5)/2e-3 steps less the step check's 3 s with its margin
-    assert cost.horizon_within(10.0, 1e-3) == pytest.approx((10.0 - 1.5) / 2e-3 * 1e-3 - 3.0 * SAFETY)
+    # a 5 s run logged at every step, then the step check's first second at dt/2 (at dt: the run's own): 5 + 2 seconds
+    assert check_steps(5.0, 1e-3) == pytest.approx(7000)
+    assert check_steps(5.0, 1e-3, log_every=10) == pytest.approx(8000)  # (and the first second at dt again)
+    assert cost.check(5.0, 1e-3) == pytest.approx(1.5 + 7000 * 2e-3)
+    assert cost.check(5.0, 5e-4) == pytest.approx(1.5 + 14000 * 2e-3)
+    # the longest horizon that fits 10 s: (10 − 1.5)/2e-3 steps less the step check's 2 s with its margin
+    assert cost.horizon_within(10.0, 1e-3) == pytest.approx((10.0 - 1.5) / 2e-3 * 1e-3 - 2.0 * SAFETY)
     assert cost.horizon_within(10.0, 1e-3, step_check=False) == pytest.approx((10.0 - 1.5) / 2e-3 * 1e-3)
     assert cost.horizon_within(1.0, 1e-3) == 0.0
 
@@ -244,3 +245,24 @@ def test_a_step_check_the_budget_ends_in_is_stopped_and_the_run_judged_without_i
     # the run's own verdict: no step check in it, nothing of the stopped windows
     assert checked.results.completed and checked.verdict is checked.results.verdict
     assert not any("halving dt" in r["message"] or "stopped" in r["message"] for r in checked.verdict["reasons"])
+
+
+
+def test_the_step_check_takes_the_runs_own_first_second_at_dt_when_it_logged_every_step(monkeypatch):
+    from rled_redundant.scenario import build, judging
+
+    real_simulate, real_step_check = judging.simulate, judging.step_check
+    calls, found = [], []
+    monkeypatch.setattr(judging, "simulate", lambda *a, **kw: calls.append(a[1].dt) or real_simulate(*a, **kw))
+    monkeypatch.setattr(judging, "step_check", lambda *a, **kw: found.append(real_step_check(*a, **kw)) or found[-1])
+    for log_every in (1, 2):
+        scenario = load_scenario("paper").replace(**{"simulation.horizon": 0.3, "simulation.log_every": log_every})
+        setup = build(scenario)
+        results = real_simulate(setup.system, scenario.simulation, config=setup.config, engine="interpreted")
+        calls.clear()
+        judging.judge_run(setup, results, engine="interpreted", check_step=True)
+        dt = scenario.simulation.dt
+        # logged at every step: only the rerun at dt/2; else the first 0.3 s at dt again too
+        assert sorted(calls) == ([dt / 2] if log_every == 1 else [dt / 2, dt])
+    # the same figure either way: the run's own first 0.3 s at dt are the rerun's, step for step
+    assert found[0]["change"] > 0 and found[0]["change"] == pytest.approx(found[1]["change"], rel=1e-9, abs=0.0)

@@ -39,7 +39,8 @@ def judge_run(setup: Setup, results: Results, *, engine: str = "auto", check_ste
               progress: Callable[[float], None] | None = None) -> Verdict:
     """The verdict on a run of ``setup`` (:func:`~rled_redundant.verdict.judge_setup`: both its
     parts, whether its gains and step fit, its controller's review), with ``check_step`` the
-    rerun of its first second; ``progress`` each rerun's progress callback (a caller's budget:
+    rerun of its first second at dt/2 (and at dt, unless the run logged every step: its own first
+    second is that rerun); ``progress`` each rerun's progress callback (a caller's budget:
     one that stops a rerun has that rerun's verdict to set aside)."""
     step = None
     if check_step and results.completed:
@@ -47,6 +48,8 @@ def judge_run(setup: Setup, results: Results, *, engine: str = "auto", check_ste
         window = whole_steps(min(SETTLED, base.horizon), base.dt)  # (whole steps of dt, so of dt/2 too)
 
         def run_window(dt):
+            if dt == base.dt and base.log_every == 1:
+                return results  # the run itself, logged at every step: its first window is the rerun at dt, step for step
             # a sampled controller keeps its sample rate: as many more steps per sample as dt is shorter
             period = None if base.control_period is None else max(1, round(base.control_period * base.dt / dt))
             options = base.replace(horizon=window, dt=dt, log_every=1, control_period=period)

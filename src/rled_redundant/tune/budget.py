@@ -1,7 +1,8 @@
 """tune's time budget: how long its checks will take, said before they run, and a cap on them.
 
 A check is a run of the tuned scenario over a horizon H and the step check (its first second
-again at dt and at dt/2), so (H + 3 w)/dt steps with w = min(1 s, H), plus what building the
+again at dt/2, and at dt unless the run logged every step), so (H + 2 w)/dt steps, or (H + 3 w)/dt,
+with w = min(1 s, H), plus what building the
 run costs once. :func:`measure` times a short run of the tuned scenario on the engine path the
 checks will take (compiled when its form is ready, else interpreted): the cost of a step and
 of the build. :class:`Clock` holds the budget (``--budget SECONDS``): before each check its
@@ -18,7 +19,7 @@ from typing import NamedTuple
 
 from ..exceptions import RledError
 
-__all__ = ["Clock", "StepCost", "OutOfBudget", "measure", "check_steps", "compiled_form", "wait_compiled",
+__all__ = ["Clock", "StepCost", "OutOfBudget", "measure", "check_steps", "windows", "compiled_form", "wait_compiled",
            "DEFAULT_BUDGET", "PROBE_STEPS", "PROBE_LONGER", "SAFETY", "WAIT_RESERVE"]
 
 #: [s] the checks' budget without ``--budget``.
@@ -49,22 +50,28 @@ class StepCost(NamedTuple):
     dt: float         # [s] the step it was measured at
     probe: dict | None = None  # the verdict of the longer probe run (its accuracy: a step too long shows there)
 
-    def check(self, horizon: float, dt: float) -> float:
+    def check(self, horizon: float, dt: float, log_every: int = 1) -> float:
         """[s] a check's estimate: a horizon run and the step check at ``dt``."""
-        return self.build + check_steps(horizon, dt) * self.step
+        return self.build + check_steps(horizon, dt, log_every) * self.step
 
-    def horizon_within(self, seconds: float, dt: float, step_check: bool = True) -> float:
+    def horizon_within(self, seconds: float, dt: float, step_check: bool = True, log_every: int = 1) -> float:
         """[s] the longest horizon whose check (with its step check, or without) fits in ``seconds`` (0: none);
         the step check's windows with the margin :data:`SAFETY` by which they are decided after the run (without
         it, ur5_circle's 5.7 s check left 55 s for windows estimated at 77 s, and ran without them)."""
         steps = max(0.0, seconds - self.build) / self.step
-        return max(0.0, steps * dt - (3.0 * SAFETY if step_check else 0.0))
+        return max(0.0, steps * dt - (windows(log_every) * SAFETY if step_check else 0.0))
 
 
-def check_steps(horizon: float, dt: float) -> float:
-    """Steps of a check: the run, and the step check's window at dt and at dt/2."""
+def windows(log_every: int = 1) -> float:
+    """The step check's windows in windows of steps at dt: 2 at dt/2, and 1 at dt unless the run logged
+    every step (its own first window is then the one at dt)."""
+    return 2.0 if log_every == 1 else 3.0
+
+
+def check_steps(horizon: float, dt: float, log_every: int = 1) -> float:
+    """Steps of a check: the run, and the step check's window at dt/2 (and at dt, :func:`windows`)."""
     window = min(1.0, horizon)
-    return (horizon + 3.0 * window) / dt
+    return (horizon + windows(log_every) * window) / dt
 
 
 @dataclass

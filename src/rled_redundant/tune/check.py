@@ -13,7 +13,7 @@ import numpy as np
 
 from ..engine.options import whole_steps
 from .budget import (DEFAULT_BUDGET, PROBE_LONGER, PROBE_STEPS, SHORTEST, WAIT_RESERVE, Clock, StepCost,
-                     compiled_form, measure, wait_compiled)
+                     compiled_form, measure, wait_compiled, windows)
 from .choose import Prepared, Tuning, prepare, round_down, toml, tune
 from .actuators import GAIN_CUT, gains_cut
 from .rules import answers
@@ -96,7 +96,7 @@ def tune_and_check(scenario, *, target: float = 5e-3, horizon: float | None = No
                 "--status): the checks run interpreted until it is ready")
         run.states.add(state)
     tuning, run.cost = _probed(scenario, prepared, tuning, engine, halvings, say)
-    say(_plan(run.cost, tuning.scenario.simulation.dt, horizon, halvings, budget))
+    say(_plan(run.cost, tuning.scenario.simulation.dt, horizon, halvings, budget, tuning.scenario.simulation.log_every))
     for level in range(halvings + 1):
         if level:
             tuning = run.retune(run.next_step(tuning.scenario.simulation.dt), run.gains_share)
@@ -280,12 +280,12 @@ def _gains_of(tuning: Tuning) -> list:
     return [c for c in tuning.choices if c.key.startswith("controller.")]
 
 
-def _plan(cost: StepCost, dt: float, horizon: float, halvings: int, budget: float) -> str:
+def _plan(cost: StepCost, dt: float, horizon: float, halvings: int, budget: float, log_every: int = 1) -> str:
     """What the checks will cost, said before they run."""
     steps = [dt]
     for _ in range(halvings):
         steps.append(round_down(steps[-1] / 2))
-    each = ", ".join(f"{s:g} s: {cost.check(horizon, s):.0f} s" for s in steps)
+    each = ", ".join(f"{s:g} s: {cost.check(horizon, s, log_every):.0f} s" for s in steps)
     return (f"checks: a {horizon:g} s run and the step check at each step until one passes — {each} "
             f"(a step costs {1e3 * cost.step:.3g} ms on the {cost.path} path, a build {cost.build:.1f} s, measured "
             f"now at {cost.dt:g} s); budget {budget:g} s (--budget)")
@@ -297,12 +297,13 @@ def _within_budget(tuning: Tuning, horizon: float, cost: StepCost, clock: Clock,
     the check said as not run; and the step's cost as the check measured it."""
     dt = tuning.scenario.simulation.dt
     left = clock.left()
-    fits, step_check = min(horizon, cost.horizon_within(left, dt)), True
+    log_every = tuning.scenario.simulation.log_every
+    fits, step_check = min(horizon, cost.horizon_within(left, dt, log_every=log_every)), True
     if fits < min(SHORTEST, horizon):  # the run alone, without the step check?
         fits, step_check = min(horizon, cost.horizon_within(left, dt, step_check=False)), False
     if fits < min(SHORTEST, horizon):
         unchecked.append(f"dt = {dt:g} s not checked: its {horizon:g} s check would take about "
-                         f"{cost.check(horizon, dt):.0f} s, {max(left, 0):.0f} s of the budget were left")
+                         f"{cost.check(horizon, dt, log_every):.0f} s, {max(left, 0):.0f} s of the budget were left")
         say(unchecked[-1])
         return None, cost
     if fits < horizon or not step_check:
@@ -346,7 +347,8 @@ def _check(tuning: Tuning, horizon: float, engine: str, say, clock: Clock, cost:
     dt = tuning.scenario.simulation.dt
     check = tuning.scenario.replace(**{"simulation.horizon": whole_steps(horizon, dt)})
     started = time.perf_counter()
-    say(f"dt = {dt:g} s: checking by a {horizon:g} s run" + (" and the step check (its first second at dt and dt/2) …"
+    again = "dt/2" if tuning.scenario.simulation.log_every == 1 else "dt and dt/2"
+    say(f"dt = {dt:g} s: checking by a {horizon:g} s run" + (f" and the step check (its first second again at {again}) …"
                                                              if step_check else " …"))
     results = run(check, engine=engine, progress=clock.watch(horizon))
     wall = time.perf_counter() - started
@@ -356,7 +358,7 @@ def _check(tuning: Tuning, horizon: float, engine: str, say, clock: Clock, cost:
         cost = cost._replace(step=max(1e-9, (wall - cost.build) / steps), path=str(results.config.get("engine",
                                                                                                       cost.path)))
     # (a run that went on compiled mid-run took a mix of both paths' costs: the next check measures the compiled one)
-    window = 3.0 * min(1.0, horizon) / dt * cost.step
+    window = windows(tuning.scenario.simulation.log_every) * min(1.0, horizon) / dt * cost.step
     if step_check and results.completed and clock.left() < window:
         say(f"dt = {dt:g} s: the step check not run: it would take about {window:.0f} s, {max(clock.left(), 0):.0f} s "
             "of the budget are left")
