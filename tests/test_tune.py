@@ -143,7 +143,7 @@ def test_each_check_says_what_runs_before_it_and_what_its_l2_is_over():
                              log=lines.append)
     first, second = [line for line in lines if line.startswith("dt = ")][:2]
     dt = checked.tuning.scenario.simulation.dt
-    assert first == (f"dt = {dt:g} s: checking by a 0.1 s run and the step check (its first second at dt and "
-                     "dt/2) …")
+    again = "dt/2" if checked.tuning.scenario.simulation.log_every == 1 else "dt and dt/2"  # (the run's own is at dt)
+    assert first == f"dt = {dt:g} s: checking by a 0.1 s run and the step check (its first second again at {again}) …"
     assert second.startswith(f"dt = {dt:g} s: {checked.verdict['level']}, L²[e] over the run ")
-    assert second.endswith(" s)") and "after 1 s" not in second
+    assert second.endswith(" s, interpreted)") and "after 1 s" not in second  # (its time, the engine path its run took)
