@@ -45,8 +45,9 @@ def add_parser(sub) -> None:
     p.add_argument("--force", action="store_true", help="replace a results file of the same name")
     p.add_argument("--engine", default="auto", choices=("auto", "interpreted", "compiled"), help=ENGINE_HELP)
     p.add_argument("--check-step", action="store_true",
-                   help="also rerun the first second at dt and dt/2 and put what halving the step changes in the "
-                        "verdict (default: off; the local error estimate is always in it)")
+                   help="also rerun the first second at dt/2 (and at dt, unless the run logged every step: its own "
+                        "first second is that) and put what halving the step changes in the verdict (default: off; "
+                        "the local error estimate is always in it)")
     p.add_argument("--json", action="store_true",
                    help="print the summary as JSON (SI units: m, rad for a pose task's orientation, A, V, N·m, s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no notes; the summary only")

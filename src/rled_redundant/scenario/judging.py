@@ -21,7 +21,8 @@ def run(scenario: Scenario, *, progress: Callable[[float], None] | None = None, 
         check_step: bool = False) -> Results:
     """Build and simulate ``scenario`` (see :func:`~rled_redundant.engine.simulate`), and judge
     the run (:func:`~rled_redundant.verdict.judge`: its ``verdict``), with ``check_step`` also by
-    rerunning its first second at dt and dt/2 (:func:`~rled_redundant.verdict.step_check`).
+    rerunning its first second at dt/2, and at dt unless the run logged every step
+    (:func:`~rled_redundant.verdict.step_check`, :func:`judge_run`).
     ``scenario`` may also be a shipped name or a file's path (loaded first). An error while
     judging (a user's ``review`` hook that raises) carries the run, unjudged, as ``.results``."""
     scenario = as_scenario(scenario, "run")
