@@ -347,11 +347,14 @@ def test_the_toolkits_own_horizons_are_whole_numbers_of_steps():
 
 
 @pytest.mark.slow  # (default run under 5 min on 2 cores: CI runs it with -m slow)
-def test_the_step_check_window_is_whole_when_the_step_does_not_divide_a_second(monkeypatch):
+@pytest.mark.parametrize("log_every", [1, 2])
+def test_the_step_check_window_is_whole_when_the_step_does_not_divide_a_second(monkeypatch, log_every):
     from rled_redundant.scenario import judge_run, judging
 
-    # 1 s is 666.7 steps of 1.5 ms: the window is 667 steps (1.0005 s), and 1334 of dt/2
-    s = paper_scenario("g1").replace(**{"simulation.horizon": 1.2, "simulation.dt": 1.5e-3})
+    # 1 s is 666.7 steps of 1.5 ms: the window is 667 steps (1.0005 s), and 1334 of dt/2; a run logged at
+    # every step is its own window at dt (no rerun at dt)
+    s = paper_scenario("g1").replace(**{"simulation.horizon": 1.2, "simulation.dt": 1.5e-3,
+                                        "simulation.log_every": log_every})
     setup = build(s)
     res = simulate(setup.system, s.simulation, engine=ENGINE, config=setup.config)
     assert res.completed and res.final_time == pytest.approx(1.2)
@@ -363,7 +366,8 @@ def test_the_step_check_window_is_whole_when_the_step_does_not_divide_a_second(m
 
     monkeypatch.setattr(judging, "simulate", recorded)
     judge_run(setup, res, engine=ENGINE, check_step=True)
-    assert windows == [(pytest.approx(1.0005), 667), (pytest.approx(1.0005), 1334)]
+    at_dt = [] if log_every == 1 else [(pytest.approx(1.0005), 667)]
+    assert windows == [*at_dt, (pytest.approx(1.0005), 1334)]
 
 
 @pytest.mark.parametrize("state, which", [
