@@ -14,7 +14,7 @@ from .files import as_scenario
 from .tables import Scenario
 from .wiring import Setup, build
 
-__all__ = ["run", "judge_run"]
+__all__ = ["run", "judge_run", "reruns"]
 
 
 def run(scenario: Scenario, *, progress: Callable[[float], None] | None = None, engine: str = "auto",
@@ -36,6 +36,12 @@ def run(scenario: Scenario, *, progress: Callable[[float], None] | None = None, 
     return results
 
 
+def reruns(log_every: int) -> tuple[float, ...]:
+    """The steps, as fractions of dt, at which the step check runs a run's first second again: dt/2,
+    and dt unless the run logged every step (its own first second is then that rerun, step for step)."""
+    return (0.5,) if log_every == 1 else (1.0, 0.5)
+
+
 def judge_run(setup: Setup, results: Results, *, engine: str = "auto", check_step: bool = False,
               progress: Callable[[float], None] | None = None) -> Verdict:
     """The verdict on a run of ``setup`` (:func:`~rled_redundant.verdict.judge_setup`: both its
@@ -49,7 +55,7 @@ def judge_run(setup: Setup, results: Results, *, engine: str = "auto", check_ste
         window = whole_steps(min(SETTLED, base.horizon), base.dt)  # (whole steps of dt, so of dt/2 too)
 
         def run_window(dt):
-            if dt == base.dt and base.log_every == 1:
+            if dt == base.dt and 1.0 not in reruns(base.log_every):
                 return results  # the run itself, logged at every step: its first window is the rerun at dt, step for step
             # a sampled controller keeps its sample rate: as many more steps per sample as dt is shorter
             period = None if base.control_period is None else max(1, round(base.control_period * base.dt / dt))

@@ -63,9 +63,11 @@ class StepCost(NamedTuple):
 
 
 def windows(log_every: int = 1) -> float:
-    """The step check's windows in windows of steps at dt: 2 at dt/2, and 1 at dt unless the run logged
-    every step (its own first window is then the one at dt)."""
-    return 2.0 if log_every == 1 else 3.0
+    """The step check's windows in windows of steps at dt (:func:`~rled_redundant.scenario.judging.reruns`):
+    2 at dt/2, and 1 at dt unless the run logged every step (its own first window is then the one at dt)."""
+    from ..scenario.judging import reruns
+
+    return sum(1.0 / fraction for fraction in reruns(log_every))
 
 
 def check_steps(horizon: float, dt: float, log_every: int = 1) -> float:

@@ -343,11 +343,12 @@ def _check(tuning: Tuning, horizon: float, engine: str, say, clock: Clock, cost:
     whether the step check ran."""
     from ..metrics import l2_per_coordinate
     from ..scenario import build, judge_run, run
+    from ..scenario.judging import reruns
 
     dt = tuning.scenario.simulation.dt
     check = tuning.scenario.replace(**{"simulation.horizon": whole_steps(horizon, dt)})
     started = time.perf_counter()
-    again = "dt/2" if tuning.scenario.simulation.log_every == 1 else "dt and dt/2"
+    again = " and ".join("dt" if f == 1.0 else f"dt/{1 / f:g}" for f in reruns(tuning.scenario.simulation.log_every))
     say(f"dt = {dt:g} s: checking by a {horizon:g} s run" + (f" and the step check (its first second again at {again}) …"
                                                              if step_check else " …"))
     results = run(check, engine=engine, progress=clock.watch(horizon))
